@@ -1,0 +1,2 @@
+pub fn run(_a: DemoArgs) -> anyhow::Result<()> { Ok(()) }
+#[derive(clap::Args)] pub struct DemoArgs {}

@@ -1,0 +1,206 @@
+//! `stereodist measure`: points in, distances out.
+
+use crate::output::{print_measurements, Format};
+use anyhow::{bail, Context, Result};
+use clap::Args;
+use std::path::{Path, PathBuf};
+use stereodist::{between, load_pair, measure_point, Angle, Cost, FocalSpec, LeftPx, Length, MeasureOptions, Measurement, Method, RigSpec};
+
+/// Camera constants, shared by every command that turns pixels into metres.
+#[derive(Args, Debug, Clone, Default)]
+pub struct CameraArgs {
+    /// Distance between the two cameras, with a unit: 0.2m, 20cm, 200mm, 8in, 0.7ft.
+    #[arg(long, value_name = "LENGTH")]
+    pub baseline: Option<Length>,
+    /// Horizontal angle of view across the picture width, with a unit: 50deg or 0.87rad.
+    #[arg(long, value_name = "ANGLE", group = "focal")]
+    pub hfov: Option<Angle>,
+    /// Focal length in pixels.
+    #[arg(long, value_name = "PX", group = "focal")]
+    pub focal_px: Option<f64>,
+    /// Focal length in millimetres (needs --sensor-width).
+    #[arg(long, value_name = "MM", value_parser = parse_mm, group = "focal", requires = "sensor_width")]
+    pub focal_mm: Option<Length>,
+    /// Sensor width, with a unit (e.g. 6.17mm), for --focal-mm.
+    #[arg(long, value_name = "LENGTH", requires = "focal_mm")]
+    pub sensor_width: Option<Length>,
+    /// 35 mm-equivalent focal length in millimetres (same diagonal angle of view).
+    #[arg(long = "focal-35mm", value_name = "MM", value_parser = parse_mm, group = "focal")]
+    pub focal_35mm: Option<Length>,
+    /// Principal point x of the left camera, px (default: picture centre).
+    #[arg(long, value_name = "PX")]
+    pub cx_left: Option<f64>,
+    /// Principal point x of the right camera, px (default: picture centre).
+    #[arg(long, value_name = "PX")]
+    pub cx_right: Option<f64>,
+    /// Principal point y of both cameras, px (default: picture centre).
+    #[arg(long, value_name = "PX")]
+    pub cy: Option<f64>,
+    /// Calibration file: Middlebury calib.txt or KITTI calib (P2/P3).
+    #[arg(long, value_name = "FILE")]
+    pub calib: Option<PathBuf>,
+}
+
+/// `4.1` or `4.1mm`: the flag's name already says millimetres, a unit may repeat it.
+fn parse_mm(s: &str) -> Result<Length, String> {
+    match s.trim().parse::<f64>() {
+        Ok(v) if v.is_finite() && v > 0.0 => Ok(Length::from_mm(v)),
+        Ok(v) => Err(format!("must be > 0 mm, found {v}")),
+        Err(_) => s.parse::<Length>().map_err(|e| e.to_string()),
+    }
+}
+
+impl CameraArgs {
+    pub fn spec(&self) -> RigSpec {
+        let (focal, flag) = if let Some(a) = self.hfov {
+            (Some(FocalSpec::Hfov(a)), "--hfov")
+        } else if let Some(f) = self.focal_px {
+            (Some(FocalSpec::Pixels(f)), "--focal-px")
+        } else if let (Some(f), Some(s)) = (self.focal_mm, self.sensor_width) {
+            (Some(FocalSpec::Millimetres { focal: f, sensor_width: s }), "--focal-mm/--sensor-width")
+        } else if let Some(f) = self.focal_35mm {
+            (Some(FocalSpec::Equivalent35mm(f)), "--focal-35mm")
+        } else {
+            (None, "")
+        };
+        RigSpec {
+            baseline: self.baseline,
+            focal,
+            focal_flag: focal.map(|_| flag.to_string()),
+            cx_left: self.cx_left,
+            cx_right: self.cx_right,
+            cy: self.cy,
+            calib: self.calib.clone(),
+        }
+    }
+}
+
+/// Matching settings, shared by the commands that match points.
+#[derive(Args, Debug, Clone)]
+pub struct MatchArgs {
+    /// `window` (default: subpixel, checked, window chosen per point) or `paper`
+    /// (the 2008 paper exactly: MAD, integer disparity).
+    #[arg(long, default_value = "window")]
+    pub method: Method,
+    /// Matching cost: zncc (default), sad, ssd or census.
+    #[arg(long, default_value = "zncc")]
+    pub cost: Cost,
+    /// Fixed odd window size, px (default: chosen per point; 21 for --method paper).
+    #[arg(long, value_name = "PX")]
+    pub window: Option<usize>,
+    /// Smallest disparity searched, px (negative for converging cameras).
+    #[arg(long, default_value_t = 0, allow_negative_numbers = true, value_name = "PX")]
+    pub min_disp: i32,
+    /// Largest disparity searched, px (default: 256, capped below the picture width).
+    #[arg(long, value_name = "PX")]
+    pub max_disp: Option<i32>,
+    /// Rows searched above and below for slightly misaligned pairs, px.
+    #[arg(long, default_value_t = 4, value_name = "PX")]
+    pub vertical_tolerance: usize,
+    /// Keep the parabola/equiangular subpixel fit, without the intensity refinement.
+    #[arg(long)]
+    pub no_refine: bool,
+}
+
+impl MatchArgs {
+    pub fn options(&self, width: usize) -> MeasureOptions {
+        let mut o = MeasureOptions {
+            method: self.method,
+            ..MeasureOptions::default()
+        };
+        o.matching.cost = self.cost;
+        o.matching.window = self.window;
+        o.matching.min_disp = self.min_disp;
+        o.matching.max_disp = self.max_disp.unwrap_or_else(|| 256.min(width as i32 / 2));
+        o.matching.vertical_tolerance = self.vertical_tolerance;
+        o.matching.refine = !self.no_refine;
+        o
+    }
+}
+
+#[derive(Args, Debug)]
+pub struct MeasureArgs {
+    /// Left picture (PNG or JPEG).
+    pub left: PathBuf,
+    /// Right picture (PNG or JPEG), same size as the left.
+    pub right: PathBuf,
+    /// A point in the left picture, px: X,Y (pixel centres at integers). May repeat.
+    #[arg(long = "at", value_name = "X,Y", value_parser = parse_point)]
+    pub at: Vec<(f64, f64)>,
+    /// CSV of points: `x,y[,label]` per line; a header line and # comments are allowed.
+    #[arg(long, value_name = "FILE")]
+    pub points: Option<PathBuf>,
+    /// Also give the 3-D distance between the first two points (an object's size).
+    #[arg(long)]
+    pub between: bool,
+    /// Output: table (for people), json or csv.
+    #[arg(long, default_value = "table")]
+    pub format: Format,
+    #[command(flatten)]
+    pub camera: CameraArgs,
+    #[command(flatten)]
+    pub matching: MatchArgs,
+}
+
+pub fn parse_point(s: &str) -> Result<(f64, f64), String> {
+    let (a, b) = s.split_once(',').ok_or_else(|| format!("'{s}': expected X,Y in pixels, e.g. 1026,599"))?;
+    let x: f64 = a.trim().parse().map_err(|_| format!("'{s}': X is not a number"))?;
+    let y: f64 = b.trim().parse().map_err(|_| format!("'{s}': Y is not a number"))?;
+    if !(x.is_finite() && y.is_finite()) {
+        return Err(format!("'{s}': not finite"));
+    }
+    Ok((x, y))
+}
+
+/// Reads `x,y[,label]` lines; the first line may be a header.
+pub fn read_points(path: &Path) -> Result<Vec<(f64, f64, Option<String>)>> {
+    let text = std::fs::read_to_string(path).with_context(|| format!("{}", path.display()))?;
+    let mut out = Vec::new();
+    let mut first = true;
+    for (i, line) in text.lines().enumerate() {
+        let line = line.trim();
+        if line.is_empty() || line.starts_with('#') {
+            continue;
+        }
+        let is_first = std::mem::replace(&mut first, false);
+        let fields: Vec<&str> = line.split(',').map(str::trim).collect();
+        let num = |k: usize| fields.get(k).and_then(|v| v.parse::<f64>().ok()).filter(|v| v.is_finite());
+        match (num(0), num(1)) {
+            (Some(x), Some(y)) if fields.len() <= 3 => {
+                out.push((x, y, fields.get(2).filter(|l| !l.is_empty()).map(|l| l.to_string())));
+            }
+            // A header: the first line, not starting with a number.
+            (None, _) if is_first => {}
+            _ => bail!("{}:{}: expected x,y[,label] with x and y in pixels, found '{line}'", path.display(), i + 1),
+        }
+    }
+    Ok(out)
+}
+
+pub fn run(a: MeasureArgs) -> Result<()> {
+    let mut points: Vec<(f64, f64, Option<String>)> = a.at.iter().map(|&(x, y)| (x, y, None)).collect();
+    if let Some(p) = &a.points {
+        points.extend(read_points(p)?);
+    }
+    if points.is_empty() {
+        bail!("no points to measure: give --at X,Y (may repeat) or --points FILE");
+    }
+    if a.between && points.len() != 2 {
+        bail!("--between needs exactly two points, found {}", points.len());
+    }
+    let pair = load_pair(&a.left, &a.right)?;
+    let (w, h) = (pair.left.width(), pair.left.height());
+    let rig = a.camera.spec().build(w, h, Some(&pair.left_bytes))?;
+    let opts = a.matching.options(w);
+    let mut results: Vec<Measurement> = Vec::with_capacity(points.len());
+    for (x, y, label) in points {
+        let mut m = measure_point(&pair.left, &pair.right, &rig, LeftPx::new(x, y), &opts)?;
+        m.label = label;
+        results.push(m);
+    }
+    let between = if a.between { between(&results[0], &results[1], &rig) } else { None };
+    if a.between && between.is_none() {
+        eprintln!("warning: --between: one of the two points has no distance, so no size can be given");
+    }
+    print_measurements(a.format, &rig, &results, between)
+}

@@ -1,0 +1,128 @@
+//! Printing measurements as a table for people, or JSON / CSV for programs.
+
+use anyhow::Result;
+use std::io::Write;
+use stereodist::{Between, Measurement, Rig};
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum Format {
+    Table,
+    Json,
+    Csv,
+}
+
+fn opt(v: Option<f64>, digits: usize) -> String {
+    v.map_or_else(|| "-".to_string(), |v| format!("{v:.digits$}"))
+}
+
+pub fn print_measurements(format: Format, rig: &Rig, ms: &[Measurement], between: Option<Between>) -> Result<()> {
+    let stdout = std::io::stdout();
+    let mut out = stdout.lock();
+    match format {
+        Format::Json => {
+            let mut values: Vec<serde_json::Value> = ms.iter().map(serde_json::to_value).collect::<Result<_, _>>()?;
+            if let Some(b) = between {
+                values.push(serde_json::to_value(b)?);
+            }
+            writeln!(out, "{}", serde_json::to_string_pretty(&values)?)?;
+        }
+        Format::Csv => {
+            writeln!(
+                out,
+                "x,y,label,status,x_right,y_right,vertical_offset_px,disparity_px,disparity_sigma_px,distance_m,uncertainty_m,range_m,X_m,Y_m,Z_m,confidence,window,method,camera_source"
+            )?;
+            for m in ms {
+                let p = m.point_m;
+                let fields = [
+                    m.x.to_string(),
+                    m.y.to_string(),
+                    csv_text(m.label.as_deref().unwrap_or("")),
+                    m.status.name().to_string(),
+                    csv_num(m.x_right),
+                    csv_num(m.y_right),
+                    m.vertical_offset_px.to_string(),
+                    csv_num(m.disparity_px),
+                    csv_num(m.disparity_sigma_px),
+                    csv_num(m.distance_m),
+                    csv_num(m.uncertainty_m),
+                    csv_num(m.range_m),
+                    csv_num(p.map(|p| p[0])),
+                    csv_num(p.map(|p| p[1])),
+                    csv_num(p.map(|p| p[2])),
+                    format!("{:.3}", m.confidence),
+                    m.window.to_string(),
+                    m.method.clone(),
+                    csv_text(&m.camera_source),
+                ];
+                writeln!(out, "{}", fields.join(","))?;
+            }
+            if let Some(b) = between {
+                writeln!(out, "# between_m,{},between_sigma_m,{}", b.between_m, b.between_sigma_m)?;
+            }
+        }
+        Format::Table => {
+            writeln!(
+                out,
+                "camera: focal {:.1} px (horizontal field of view {:.2}°), baseline {:.4} m, principal points x {:.1} / {:.1} px, y {:.1} px — from {}",
+                rig.focal_px(),
+                rig.hfov().deg(),
+                rig.baseline_m,
+                rig.left.cx,
+                rig.right.cx,
+                rig.left.cy,
+                rig.source
+            )?;
+            writeln!(out, "distance = depth along the optical axis; range = straight line from the left camera; ± one standard deviation")?;
+            writeln!(
+                out,
+                "{:<10} {:>8} {:>8}  {:<13} {:>16}  {:>20}  {:>9} {:>5} {:>6}",
+                "label", "x_px", "y_px", "status", "disparity_px", "distance_m", "range_m", "conf", "window"
+            )?;
+            for m in ms {
+                let disp = match (m.disparity_px, m.disparity_sigma_px) {
+                    (Some(d), Some(s)) => format!("{d:.3} ± {s:.3}"),
+                    _ => "-".into(),
+                };
+                let dist = match (m.distance_m, m.uncertainty_m) {
+                    (Some(d), Some(s)) => format!("{d:.3} ± {s:.3}"),
+                    _ => "-".into(),
+                };
+                writeln!(
+                    out,
+                    "{:<10} {:>8.1} {:>8.1}  {:<13} {:>16}  {:>20}  {:>9} {:>5.2} {:>6}",
+                    m.label.as_deref().unwrap_or("-"),
+                    m.x,
+                    m.y,
+                    m.status.name(),
+                    disp,
+                    dist,
+                    opt(m.range_m, 3),
+                    m.confidence,
+                    m.window
+                )?;
+                if m.vertical_offset_px != 0.0 {
+                    writeln!(out, "{:<10} vertical offset found: {:+} px (right picture lower)", "", m.vertical_offset_px)?;
+                }
+                if m.status != stereodist::Status::Ok {
+                    writeln!(out, "{:<10} {}", "", m.status.explain())?;
+                }
+            }
+            if let Some(b) = between {
+                writeln!(out, "between the two points: {:.3} ± {:.3} m", b.between_m, b.between_sigma_m)?;
+            }
+        }
+    }
+    Ok(())
+}
+
+fn csv_num(v: Option<f64>) -> String {
+    v.map_or_else(String::new, |v| v.to_string())
+}
+
+fn csv_text(s: &str) -> String {
+    if s.contains([',', '"', '\n']) {
+        format!("\"{}\"", s.replace('"', "\"\""))
+    } else {
+        s.to_string()
+    }
+}
