@@ -1,1 +1,111 @@
-fn main() {}
+//! Speed of one point measurement and of decoding, on synthetic pictures so the
+//! figures do not depend on the shared data being present.
+//!
+//! `cargo bench -p stereodist --bench point`
+
+use std::hint::black_box;
+use stereodist::{decode_gray, match_point, Cost, GrayImage, LeftPx, MatchOptions};
+
+fn main() {
+    divan::main();
+}
+
+/// A band-limited random texture shifted by `d` px between the two pictures.
+fn pair(width: usize, height: usize, d: f64) -> (GrayImage, GrayImage) {
+    let mut s = 0x1234_5678_u64;
+    let mut next = move || {
+        s = s
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        (s >> 11) as f64 / (1u64 << 53) as f64
+    };
+    let waves: Vec<(f64, f64, f64, f64)> = (0..24)
+        .map(|_| {
+            let period = 3.0 + 25.0 * next();
+            let a = std::f64::consts::PI * next();
+            (
+                a.cos() / period,
+                a.sin() / period,
+                5.0 + 8.0 * next(),
+                6.283 * next(),
+            )
+        })
+        .collect();
+    let t = |x: f64, y: f64| -> f32 {
+        (128.0
+            + waves
+                .iter()
+                .map(|&(fx, fy, a, p)| a * (std::f64::consts::TAU * (fx * x + fy * y) + p).sin())
+                .sum::<f64>()
+                * 0.8) as f32
+    };
+    (
+        GrayImage::from_fn(width, height, |x, y| t(x as f64, y as f64)),
+        GrayImage::from_fn(width, height, |x, y| t(x as f64 + d, y as f64)),
+    )
+}
+
+/// The target: 31×31 window, 256 disparities, all checks on (vertical search,
+/// back-match, refinement), one core.
+#[divan::bench(args = [Cost::Zncc, Cost::Sad, Cost::Census])]
+fn point_31px_256disp(bencher: divan::Bencher, cost: Cost) {
+    let (l, r) = pair(800, 200, 57.3);
+    let opts = MatchOptions {
+        cost,
+        window: Some(31),
+        max_disp: 256,
+        min_disp: 0,
+        ..MatchOptions::default()
+    };
+    bencher.bench(|| {
+        match_point(
+            black_box(&l),
+            black_box(&r),
+            LeftPx::new(500.0, 100.0),
+            &opts,
+        )
+        .unwrap()
+    });
+}
+
+/// The default: the window chosen per point.
+#[divan::bench]
+fn point_adaptive_window(bencher: divan::Bencher) {
+    let (l, r) = pair(800, 200, 57.3);
+    let opts = MatchOptions::default();
+    bencher.bench(|| {
+        match_point(
+            black_box(&l),
+            black_box(&r),
+            LeftPx::new(500.0, 100.0),
+            &opts,
+        )
+        .unwrap()
+    });
+}
+
+fn jpeg_12mp() -> Vec<u8> {
+    let (l, _) = pair(4000, 3000, 0.0);
+    let rgb = image::RgbImage::from_fn(4000, 3000, |x, y| {
+        let v = l.get(x as usize, y as usize) as u8;
+        image::Rgb([v, v.wrapping_add(30), v / 2])
+    });
+    let mut bytes = Vec::new();
+    image::codecs::jpeg::JpegEncoder::new_with_quality(&mut bytes, 90)
+        .encode_image(&rgb)
+        .unwrap();
+    bytes
+}
+
+/// Our decode (header check, decode, grey) against the image crate's decode alone.
+#[divan::bench(sample_count = 10)]
+fn decode_12mp_jpeg_stereodist(bencher: divan::Bencher) {
+    let bytes = jpeg_12mp();
+    bencher.bench(|| decode_gray(black_box(&bytes), std::path::Path::new("bench.jpg")).unwrap());
+}
+
+#[divan::bench(sample_count = 10)]
+fn decode_12mp_jpeg_image_crate(bencher: divan::Bencher) {
+    let bytes = jpeg_12mp();
+    bencher.bench(|| image::load_from_memory(black_box(&bytes)).unwrap());
+}

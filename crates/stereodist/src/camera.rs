@@ -77,7 +77,10 @@ impl FocalSpec {
                 w / (2.0 * (a.rad() / 2.0).tan())
             }
             FocalSpec::Pixels(f) => f,
-            FocalSpec::Millimetres { focal, sensor_width } => {
+            FocalSpec::Millimetres {
+                focal,
+                sensor_width,
+            } => {
                 if !(sensor_width.m() > 0.0) {
                     return Err(Error::invalid(
                         "sensor width",
@@ -92,7 +95,10 @@ impl FocalSpec {
             }
         };
         if !(f.is_finite() && f > 0.0) {
-            return Err(Error::invalid("focal length", format!("must be a positive number of pixels, found {f}")));
+            return Err(Error::invalid(
+                "focal length",
+                format!("must be a positive number of pixels, found {f}"),
+            ));
         }
         Ok(f)
     }
@@ -116,24 +122,53 @@ pub struct Rig {
 
 impl Rig {
     /// Checks the values a rig cannot work without.
-    pub fn new(width: usize, height: usize, left: Intrinsics, right: Intrinsics, baseline: Length, source: CameraSource) -> Result<Self> {
+    pub fn new(
+        width: usize,
+        height: usize,
+        left: Intrinsics,
+        right: Intrinsics,
+        baseline: Length,
+        source: CameraSource,
+    ) -> Result<Self> {
         let b = baseline.m();
         if !(b.is_finite() && b > 0.0) {
-            return Err(Error::invalid("baseline", format!("must be > 0, found {b} m")));
+            return Err(Error::invalid(
+                "baseline",
+                format!("must be > 0, found {b} m"),
+            ));
         }
         for (name, k) in [("left", &left), ("right", &right)] {
             if !(k.fx > 0.0 && k.fy > 0.0 && k.fx.is_finite() && k.fy.is_finite()) {
-                return Err(Error::invalid(format!("{name} focal length"), format!("must be > 0 px, found fx = {}, fy = {}", k.fx, k.fy)));
+                return Err(Error::invalid(
+                    format!("{name} focal length"),
+                    format!("must be > 0 px, found fx = {}, fy = {}", k.fx, k.fy),
+                ));
             }
             if !(k.cx.is_finite() && k.cy.is_finite()) {
-                return Err(Error::invalid(format!("{name} principal point"), "is not a finite number"));
+                return Err(Error::invalid(
+                    format!("{name} principal point"),
+                    "is not a finite number",
+                ));
             }
         }
-        Ok(Rig { width, height, left, right, baseline_m: b, source })
+        Ok(Rig {
+            width,
+            height,
+            left,
+            right,
+            baseline_m: b,
+            source,
+        })
     }
 
     /// The simplest rig: two identical cameras, principal points at the picture centres.
-    pub fn parallel(width: usize, height: usize, focal: FocalSpec, baseline: Length, source: CameraSource) -> Result<Self> {
+    pub fn parallel(
+        width: usize,
+        height: usize,
+        focal: FocalSpec,
+        baseline: Length,
+        source: CameraSource,
+    ) -> Result<Self> {
         let f = focal.focal_px(width, height)?;
         let k = Intrinsics::centred(f, width, height);
         Rig::new(width, height, k, k, baseline, source)
@@ -165,7 +200,11 @@ impl Rig {
     /// The 3-D point in the left camera's frame for a left pixel and its disparity.
     pub fn triangulate(&self, x: f64, y: f64, disparity_px: f64) -> Option<[f64; 3]> {
         let z = self.depth_m(disparity_px)?;
-        Some([(x - self.left.cx) * z / self.left.fx, (y - self.left.cy) * z / self.left.fy, z])
+        Some([
+            (x - self.left.cx) * z / self.left.fx,
+            (y - self.left.cy) * z / self.left.fy,
+            z,
+        ])
     }
 
     /// Horizontal angle of view of the left camera.
@@ -181,6 +220,11 @@ pub fn paper_distance_m(baseline_m: f64, width_px: f64, hfov: Angle, disparity_p
 
 /// The paper's equation (8): the distance error of a one-pixel disparity error,
 /// `ΔD = D²/(B·x0) · 2·tan(phi0/2)`.
-pub fn paper_one_pixel_error_m(distance_m: f64, baseline_m: f64, width_px: f64, hfov: Angle) -> f64 {
+pub fn paper_one_pixel_error_m(
+    distance_m: f64,
+    baseline_m: f64,
+    width_px: f64,
+    hfov: Angle,
+) -> f64 {
     distance_m * distance_m / (baseline_m * width_px) * 2.0 * (hfov.rad() / 2.0).tan()
 }

@@ -1,1 +1,215 @@
-//! (being written)
+//! The paper's experiment as a rendered scene: marker boards at 10, 20, …, 60 m,
+//! photographed at the paper's six baselines, with exact truth to score a method by.
+//!
+//! Layout (left camera, 1600×1000 px, 50° horizontal field of view, `f` ≈ 1715.6 px):
+//! the boards stand in a row from near-left to far-right, so that in the right picture,
+//! where near things move further left than far ones, no board can hide another. Each
+//! board's centre is at the centre of a whole pixel of the left picture, 0.9 m above
+//! the ground; the ground is 1.5 m below the cameras; textured hills stand at 550 m and
+//! 800 m, and above them is a flat sky.
+
+use crate::error::Result;
+use crate::render::{
+    render_pair, MarkerBoard, Noise, RenderOptions, RenderedPair, Scene, Surface, Texture,
+};
+
+/// Width of the demo pictures, px.
+pub const DEMO_WIDTH: usize = 1600;
+/// Height of the demo pictures, px.
+pub const DEMO_HEIGHT: usize = 1000;
+/// Horizontal angle of view of the demo cameras, degrees (the paper's `phi0`).
+pub const DEMO_HFOV_DEG: f64 = 50.0;
+/// The paper's baselines, metres.
+pub const DEMO_BASELINES_M: [f64; 6] = [0.2, 0.3, 0.4, 0.5, 0.6, 0.7];
+/// The paper's marker distances (depth along the optical axis), metres.
+pub const DEMO_DISTANCES_M: [f64; 6] = [10.0, 20.0, 30.0, 40.0, 50.0, 60.0];
+/// Board size, metres: at 60 m a board spans about 43×34 px.
+pub const DEMO_BOARD_W_M: f64 = 1.5;
+pub const DEMO_BOARD_H_M: f64 = 1.2;
+/// Height of the cameras above the ground, metres.
+pub const DEMO_CAMERA_HEIGHT_M: f64 = 1.5;
+
+/// Where each board's centre lies in the left picture, px (whole pixels).
+const BOARD_PX: [(u32, u32); 6] = [
+    (330, 602),
+    (560, 551),
+    (740, 534),
+    (900, 525),
+    (1050, 520),
+    (1200, 517),
+];
+
+/// One marker board of the demo scene.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Marker {
+    /// E.g. `"20 m"`.
+    pub label: String,
+    /// Depth of the board along the optical axis, metres: the distance to recover.
+    pub distance_m: f64,
+    /// The board centre's pixel in the left picture (a pixel centre, whole numbers).
+    pub left_px: (f64, f64),
+    pub width_m: f64,
+    pub height_m: f64,
+}
+
+/// The demo scene and its markers.
+#[derive(Debug, Clone, PartialEq)]
+pub struct DemoScene {
+    pub scene: Scene,
+    pub markers: Vec<Marker>,
+}
+
+/// The demo cameras' focal length, px: `DEMO_WIDTH / (2·tan(DEMO_HFOV_DEG/2))`, computed
+/// the same way as [`crate::FocalSpec::Hfov`] so the two agree to the last bit.
+pub fn demo_focal_px() -> f64 {
+    DEMO_WIDTH as f64 / (2.0 * (DEMO_HFOV_DEG.to_radians() / 2.0).tan())
+}
+
+/// The paper's experiment: six marker boards, ground, hills and sky.
+pub fn paper_scene() -> DemoScene {
+    let f = demo_focal_px();
+    let cx = (DEMO_WIDTH as f64 - 1.0) / 2.0;
+    let cy = (DEMO_HEIGHT as f64 - 1.0) / 2.0;
+    let mut scene = Scene::new(205.0);
+    let mut markers = Vec::new();
+    for (i, (&z, &(px, py))) in DEMO_DISTANCES_M.iter().zip(&BOARD_PX).enumerate() {
+        let (px, py) = (px as f64, py as f64);
+        let centre = [(px - cx) * z / f, (py - cy) * z / f, z];
+        let board = MarkerBoard {
+            frame_m: 0.1,
+            frame_level: 235.0,
+            panel: Noise {
+                feature_m: 0.04,
+                octaves: 4,
+                roughness: 0.85,
+                mean: 110.0,
+                contrast: 40.0,
+                seed: 1000 + i as u64,
+            },
+        };
+        scene.push(Surface::fronto_rect(
+            centre,
+            DEMO_BOARD_W_M,
+            DEMO_BOARD_H_M,
+            Texture::MarkerBoard(board),
+        ));
+        // A dark post from the board's lower edge down to the ground.
+        let post_top = centre[1] + DEMO_BOARD_H_M / 2.0;
+        let post_h = DEMO_CAMERA_HEIGHT_M - post_top;
+        if post_h > 0.0 {
+            scene.push(Surface::fronto_rect(
+                [centre[0], post_top + post_h / 2.0, z],
+                0.08,
+                post_h,
+                Texture::Flat(55.0),
+            ));
+        }
+        markers.push(Marker {
+            label: format!("{z} m"),
+            distance_m: z,
+            left_px: (px, py),
+            width_m: DEMO_BOARD_W_M,
+            height_m: DEMO_BOARD_H_M,
+        });
+    }
+    // Hills: wide walls rising from the ground, their tops 30 m and 70 m above the
+    // cameras; the nearer one hides the lower part of the farther.
+    for (z, top, seed) in [(550.0, 30.0, 77u64), (800.0, 70.0, 78)] {
+        let height = DEMO_CAMERA_HEIGHT_M + top;
+        let hill = Noise {
+            feature_m: 0.8,
+            octaves: 8,
+            roughness: 0.75,
+            mean: 115.0,
+            contrast: 28.0,
+            seed,
+        };
+        scene.push(Surface::fronto_rect(
+            [0.0, DEMO_CAMERA_HEIGHT_M - height / 2.0, z],
+            4000.0,
+            height,
+            Texture::Noise(hill),
+        ));
+    }
+    let ground = Noise {
+        feature_m: 0.03,
+        octaves: 9,
+        roughness: 0.75,
+        mean: 95.0,
+        contrast: 25.0,
+        seed: 76,
+    };
+    scene.push(Surface::ground(
+        DEMO_CAMERA_HEIGHT_M,
+        Texture::Noise(ground),
+    ));
+    DemoScene { scene, markers }
+}
+
+/// The demo's camera options for one baseline: mild sensor noise (σ = 1 grey level),
+/// the right camera 3 % brighter with 2 grey levels less offset, so that a plain
+/// mean-absolute-difference match suffers a little, as it does with real cameras;
+/// no misalignment, no distortion.
+pub fn demo_options(baseline_m: f64) -> RenderOptions {
+    RenderOptions {
+        noise_sigma: 1.0,
+        right_gain: 1.03,
+        right_bias: -2.0,
+        seed: 2008,
+        ..RenderOptions::new(DEMO_WIDTH, DEMO_HEIGHT, demo_focal_px(), baseline_m)
+    }
+}
+
+/// Renders the paper's scene at one baseline with [`demo_options`].
+pub fn render_demo(baseline_m: f64) -> Result<RenderedPair> {
+    render_demo_with(baseline_m, |_| {})
+}
+
+/// Renders the paper's scene at one baseline, after `tweak` has changed the options
+/// (more noise, a vertical offset, distortion, …).
+pub fn render_demo_with(
+    baseline_m: f64,
+    tweak: impl FnOnce(&mut RenderOptions),
+) -> Result<RenderedPair> {
+    let mut opts = demo_options(baseline_m);
+    tweak(&mut opts);
+    render_pair(&paper_scene().scene, &opts)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn boards_project_to_their_pixels_and_do_not_overlap() {
+        let f = demo_focal_px();
+        let cx = (DEMO_WIDTH as f64 - 1.0) / 2.0;
+        let demo = paper_scene();
+        let mut prev_right_edge = f64::NEG_INFINITY;
+        for (m, s) in demo
+            .markers
+            .iter()
+            .zip(demo.scene.surfaces.iter().step_by(2))
+        {
+            let x = cx + f * s.centre[0] / s.centre[2];
+            assert!((x - m.left_px.0).abs() < 1e-9);
+            let half_px = f * m.width_m / 2.0 / m.distance_m;
+            assert!(
+                m.left_px.0 - half_px > prev_right_edge,
+                "{} overlaps",
+                m.label
+            );
+            prev_right_edge = m.left_px.0 + half_px;
+            // In view of the right camera at the widest baseline, with room to search.
+            let d = f * 0.7 / m.distance_m;
+            assert!(
+                m.left_px.0 - half_px - d > 40.0,
+                "{} leaves the right picture",
+                m.label
+            );
+            assert!(m.left_px.0 + half_px < DEMO_WIDTH as f64 - 40.0);
+            // At least ~30 px across, so a 21 px window fits on the board.
+            assert!(2.0 * half_px > 40.0 && f * m.height_m / m.distance_m > 30.0);
+        }
+    }
+}

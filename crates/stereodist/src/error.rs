@@ -25,7 +25,9 @@ pub enum Error {
         limit: u64,
     },
     /// The two pictures of a pair must have the same size.
-    #[error("the pictures differ in size: left is {left_w}x{left_h}, right is {right_w}x{right_h}")]
+    #[error(
+        "the pictures differ in size: left is {left_w}x{left_h}, right is {right_w}x{right_h}"
+    )]
     SizeMismatch {
         left_w: usize,
         left_h: usize,

@@ -30,10 +30,18 @@ impl GrayImage {
         if data.len() != width * height {
             return Err(Error::invalid(
                 "image data",
-                format!("expected {} values for {width}x{height}, found {}", width * height, data.len()),
+                format!(
+                    "expected {} values for {width}x{height}, found {}",
+                    width * height,
+                    data.len()
+                ),
             ));
         }
-        Ok(GrayImage { width, height, data })
+        Ok(GrayImage {
+            width,
+            height,
+            data,
+        })
     }
 
     /// A picture whose pixel `(x, y)` is `f(x, y)`.
@@ -44,7 +52,11 @@ impl GrayImage {
                 data.push(f(x, y));
             }
         }
-        GrayImage { width, height, data }
+        GrayImage {
+            width,
+            height,
+            data,
+        }
     }
 
     pub fn width(&self) -> usize {
@@ -88,8 +100,13 @@ impl GrayImage {
 
     /// The picture as 8-bit grey (rounded, clamped), for writing out.
     pub fn to_luma8(&self) -> ::image::GrayImage {
-        let bytes = self.data.iter().map(|&v| v.round().clamp(0.0, 255.0) as u8).collect();
-        ::image::GrayImage::from_raw(self.width as u32, self.height as u32, bytes).expect("sizes match")
+        let bytes = self
+            .data
+            .iter()
+            .map(|&v| v.round().clamp(0.0, 255.0) as u8)
+            .collect();
+        ::image::GrayImage::from_raw(self.width as u32, self.height as u32, bytes)
+            .expect("sizes match")
     }
 
     /// Writes the picture as an 8-bit PNG, through a temporary file so a failed write
@@ -106,7 +123,10 @@ impl GrayImage {
 /// Checks a header's size against [`MAX_PIXELS`] before any pixel buffer is allocated.
 pub fn check_size(what: &str, width: u64, height: u64) -> Result<()> {
     if width == 0 || height == 0 {
-        return Err(Error::invalid(what, format!("the picture is empty ({width}x{height})")));
+        return Err(Error::invalid(
+            what,
+            format!("the picture is empty ({width}x{height})"),
+        ));
     }
     if width.saturating_mul(height) > MAX_PIXELS {
         return Err(Error::TooLarge {
@@ -174,7 +194,11 @@ pub fn to_gray(img: &::image::DynamicImage) -> GrayImage {
             .map(|p| luma(p[0] as f32, p[1] as f32, p[2] as f32))
             .collect(),
     };
-    GrayImage { width: w, height: h, data }
+    GrayImage {
+        width: w,
+        height: h,
+        data,
+    }
 }
 
 #[inline]

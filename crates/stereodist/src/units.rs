@@ -39,7 +39,10 @@ fn split_number(text: &str) -> Option<(f64, &str)> {
             !(c.is_ascii_digit()
                 || c == '.'
                 || ((c == '-' || c == '+') && (i == 0 || t[..i].ends_with(['e', 'E'])))
-                || ((c == 'e' || c == 'E') && i > 0 && t[i + 1..].starts_with(|n: char| n.is_ascii_digit() || n == '-' || n == '+')))
+                || ((c == 'e' || c == 'E')
+                    && i > 0
+                    && t[i + 1..]
+                        .starts_with(|n: char| n.is_ascii_digit() || n == '-' || n == '+')))
         })
         .map_or(t.len(), |(i, _)| i);
     let value: f64 = t[..end].parse().ok()?;
@@ -50,7 +53,8 @@ impl FromStr for Length {
     type Err = Error;
     fn from_str(text: &str) -> Result<Self> {
         let bad = |message: &str| Error::invalid(format!("length '{text}'"), message);
-        let (v, unit) = split_number(text).ok_or_else(|| bad("expected a number with a unit, e.g. 0.2m"))?;
+        let (v, unit) =
+            split_number(text).ok_or_else(|| bad("expected a number with a unit, e.g. 0.2m"))?;
         let per_m = match unit {
             "m" => 1.0,
             "cm" => 0.01,
@@ -96,14 +100,17 @@ impl FromStr for Angle {
     type Err = Error;
     fn from_str(text: &str) -> Result<Self> {
         let bad = |message: &str| Error::invalid(format!("angle '{text}'"), message);
-        let (v, unit) = split_number(text).ok_or_else(|| bad("expected a number with a unit, e.g. 50deg"))?;
+        let (v, unit) =
+            split_number(text).ok_or_else(|| bad("expected a number with a unit, e.g. 50deg"))?;
         if !v.is_finite() {
             return Err(bad("not a finite number"));
         }
         match unit {
             "deg" | "°" => Ok(Angle::from_deg(v)),
             "rad" => Ok(Angle::from_rad(v)),
-            "" => Err(bad("a unit is required: deg or rad (e.g. 50deg); a bare number is ambiguous")),
+            "" => Err(bad(
+                "a unit is required: deg or rad (e.g. 50deg); a bare number is ambiguous",
+            )),
             _ => Err(bad("unknown unit; use deg or rad")),
         }
     }
@@ -115,7 +122,15 @@ mod tests {
 
     #[test]
     fn lengths_in_every_unit() {
-        let cases = [("0.2m", 0.2), ("20cm", 0.2), ("200mm", 0.2), ("1in", 0.0254), ("1ft", 0.3048), (" 0.5 m ", 0.5), ("1e-1m", 0.1)];
+        let cases = [
+            ("0.2m", 0.2),
+            ("20cm", 0.2),
+            ("200mm", 0.2),
+            ("1in", 0.0254),
+            ("1ft", 0.3048),
+            (" 0.5 m ", 0.5),
+            ("1e-1m", 0.1),
+        ];
         for (text, m) in cases {
             let got: Length = text.parse().unwrap();
             assert!((got.m() - m).abs() < 1e-12, "{text}: {}", got.m());

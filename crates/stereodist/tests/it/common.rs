@@ -12,7 +12,10 @@ pub fn data_dir() -> Option<PathBuf> {
     if std::env::var_os("CI").is_some() {
         panic!("{} is missing; CI must have ../shared/data", dir.display());
     }
-    eprintln!("notice: {} not found, skipping a test that needs the shared data", dir.display());
+    eprintln!(
+        "notice: {} not found, skipping a test that needs the shared data",
+        dir.display()
+    );
     None
 }
 

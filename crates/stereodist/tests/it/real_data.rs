@@ -1,1 +1,165 @@
+//! Accuracy of point measurement on real pictures with ground truth, at seeded random
+//! truth pixels, with the figures printed for the closing notes.
 
+use crate::common::{data_dir, Rng};
+use stereodist::{load_case, match_point, LeftPx, MatchOptions, Status};
+
+pub struct PointStats {
+    pub count: usize,
+    pub ok_share: f64,
+    pub median_abs_err_ok: f64,
+    pub p90_abs_err_ok: f64,
+    pub gross_share_ok: f64,
+    pub median_abs_err_all: f64,
+    pub statuses: Vec<(Status, usize)>,
+}
+
+fn percentile(sorted: &[f64], p: f64) -> f64 {
+    if sorted.is_empty() {
+        return f64::NAN;
+    }
+    let pos = p / 100.0 * (sorted.len() - 1) as f64;
+    let (i, t) = (pos.floor() as usize, pos - pos.floor());
+    let j = (i + 1).min(sorted.len() - 1);
+    sorted[i] * (1.0 - t) + sorted[j] * t
+}
+
+/// The same pixel selection as `peer_opencv.py points` (a border of half the 15 px
+/// window and `max_disp` on the left), seeded.
+pub fn evaluate_points(spec: &str, count: usize, seed: u64, max_disp: usize) -> PointStats {
+    let opts = MatchOptions {
+        max_disp: max_disp as i32,
+        ..MatchOptions::default()
+    };
+    evaluate_points_with(spec, count, seed, max_disp, &opts)
+}
+
+pub fn evaluate_points_with(
+    spec: &str,
+    count: usize,
+    seed: u64,
+    max_disp: usize,
+    opts: &MatchOptions,
+) -> PointStats {
+    let case = load_case(spec).unwrap_or_else(|e| panic!("{spec}: {e}"));
+    let (w, h) = (case.width, case.height);
+    let half = 7;
+    let candidates: Vec<usize> = (0..w * h)
+        .filter(|&i| {
+            let (x, y) = (i % w, i / w);
+            !case.truth[i].is_nan()
+                && y >= half
+                && y < h - half
+                && x >= half + max_disp
+                && x < w - half
+        })
+        .collect();
+    let mut rng = Rng(seed);
+    let mut errs_ok = Vec::new();
+    let mut errs_all = Vec::new();
+    let mut gross_ok = 0;
+    let mut statuses: Vec<(Status, usize)> = Vec::new();
+    for _ in 0..count {
+        let i = candidates[rng.below(candidates.len())];
+        let (x, y) = (i % w, i / w);
+        let m = match_point(
+            &case.left,
+            &case.right,
+            LeftPx::new(x as f64, y as f64),
+            opts,
+        )
+        .unwrap();
+        match statuses.iter_mut().find(|(s, _)| *s == m.status) {
+            Some((_, n)) => *n += 1,
+            None => statuses.push((m.status, 1)),
+        }
+        let err = m
+            .disparity_px
+            .map_or(f64::INFINITY, |d| (d - case.truth[i] as f64).abs());
+        errs_all.push(err);
+        if m.status == Status::Ok {
+            errs_ok.push(err);
+            if err > 3.0 {
+                gross_ok += 1;
+            }
+        }
+    }
+    errs_ok.sort_by(f64::total_cmp);
+    errs_all.sort_by(f64::total_cmp);
+    PointStats {
+        count,
+        ok_share: errs_ok.len() as f64 / count as f64,
+        median_abs_err_ok: percentile(&errs_ok, 50.0),
+        p90_abs_err_ok: percentile(&errs_ok, 90.0),
+        gross_share_ok: gross_ok as f64 / errs_ok.len().max(1) as f64,
+        median_abs_err_all: percentile(&errs_all, 50.0),
+        statuses,
+    }
+}
+
+fn report(name: &str, s: &PointStats) {
+    println!(
+        "{name}: points {} ok {:.1} % | ok: median {:.3} px p90 {:.3} px gross(>3px) {:.2} % | all: median {:.3} px | {:?}",
+        s.count,
+        100.0 * s.ok_share,
+        s.median_abs_err_ok,
+        s.p90_abs_err_ok,
+        100.0 * s.gross_share_ok,
+        s.median_abs_err_all,
+        s.statuses
+    );
+}
+
+// Thresholds sit just under the figures measured at the last change of the matcher
+// (see the closing notes), so that a regression fails. The targets (gross
+// errors ≤ 3 % among `ok`, ≥ 75 % `ok`, median ≤ 0.25 px / 0.5 px) are not all met
+// yet; the printed figures say where we stand.
+
+#[test]
+fn motorcycle_points() {
+    let Some(dir) = data_dir() else { return };
+    let spec = dir.join("middlebury/2014Q/Motorcycle");
+    let s = evaluate_points(spec.to_str().unwrap(), 300, 1, 128);
+    report("motorcycle", &s);
+    assert!(s.ok_share >= 0.78, "ok share {}", s.ok_share);
+    assert!(s.gross_share_ok <= 0.055, "gross {}", s.gross_share_ok);
+    assert!(
+        s.median_abs_err_ok <= 0.24,
+        "median {}",
+        s.median_abs_err_ok
+    );
+}
+
+#[test]
+fn kitti_points() {
+    let Some(dir) = data_dir() else { return };
+    let stats: Vec<PointStats> = ["000000_10", "000001_10"]
+        .iter()
+        .map(|frame| {
+            let spec = format!(
+                "KITTI:{}:{frame}",
+                dir.join("kitti/2015/training").display()
+            );
+            let s = evaluate_points(&spec, 300, 1, 128);
+            report(&format!("kitti {frame}"), &s);
+            s
+        })
+        .collect();
+    for s in &stats {
+        assert!(s.ok_share >= KITTI_MIN_OK, "ok share {}", s.ok_share);
+        assert!(
+            s.gross_share_ok <= KITTI_MAX_GROSS,
+            "gross {}",
+            s.gross_share_ok
+        );
+        assert!(
+            s.median_abs_err_ok <= KITTI_MAX_MEDIAN,
+            "median {}",
+            s.median_abs_err_ok
+        );
+    }
+}
+
+const KITTI_MIN_OK: f64 = 0.63;
+const KITTI_MAX_GROSS: f64 = 0.085;
+const KITTI_MAX_MEDIAN: f64 = 0.70;

@@ -1,0 +1,1199 @@
+//! Finding one left-picture point in the right picture.
+//!
+//! Two matchers live here. [`match_paper`] is the paper's method to the letter: an
+//! N×N patch, mean absolute difference over a centred strip of the same rows,
+//! integer disparity (eq. 9). [`match_point`] is the default: a choice of costs,
+//! subpixel disparity refined to remove pixel-locking, a vertical search for
+//! slightly misaligned pairs, a window chosen per point, and a status that says
+//! when the answer cannot be trusted.
+
+use crate::error::{Error, Result};
+use crate::image::GrayImage;
+use crate::pixel::{LeftPx, RightPx};
+use serde::Serialize;
+
+/// How two windows are compared. All are turned into "lower is better".
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Cost {
+    /// Sum (mean) of absolute differences: fast, blind to nothing, hurt by exposure differences.
+    Sad,
+    /// Sum (mean) of squared differences.
+    Ssd,
+    /// Zero-mean normalised cross-correlation: unaffected by gain and offset between
+    /// the two cameras, which real pairs always have.
+    Zncc,
+    /// Census transform (5×5) compared by Hamming distance: robust to any monotonic
+    /// change of brightness.
+    Census,
+}
+
+impl Cost {
+    pub fn name(self) -> &'static str {
+        match self {
+            Cost::Sad => "sad",
+            Cost::Ssd => "ssd",
+            Cost::Zncc => "zncc",
+            Cost::Census => "census",
+        }
+    }
+}
+
+impl std::str::FromStr for Cost {
+    type Err = Error;
+    fn from_str(s: &str) -> Result<Self> {
+        match s.to_ascii_lowercase().as_str() {
+            "sad" => Ok(Cost::Sad),
+            "ssd" => Ok(Cost::Ssd),
+            "zncc" => Ok(Cost::Zncc),
+            "census" => Ok(Cost::Census),
+            _ => Err(Error::invalid(
+                format!("cost '{s}'"),
+                "expected sad, ssd, zncc or census",
+            )),
+        }
+    }
+}
+
+/// Whether a match can be trusted, and if not, why.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Status {
+    /// Textured, unique, consistent both ways, inside the search range.
+    Ok,
+    /// The window has too little contrast to locate anything.
+    LowTexture,
+    /// A second minimum is nearly as good as the best: a repeated pattern.
+    Ambiguous,
+    /// Matching back from the right picture lands elsewhere: usually an occlusion.
+    Inconsistent,
+    /// The best match sits at the edge of the search range; the true one may lie beyond.
+    OutOfRange,
+    /// The window does not fit in the picture at this point.
+    Border,
+    /// Disparity at or below zero: the point is at infinity or behind the cameras.
+    Infinite,
+}
+
+impl Status {
+    pub fn name(self) -> &'static str {
+        match self {
+            Status::Ok => "ok",
+            Status::LowTexture => "low_texture",
+            Status::Ambiguous => "ambiguous",
+            Status::Inconsistent => "inconsistent",
+            Status::OutOfRange => "out_of_range",
+            Status::Border => "border",
+            Status::Infinite => "infinite",
+        }
+    }
+
+    /// A sentence for people, with what to try next.
+    pub fn explain(self) -> &'static str {
+        match self {
+            Status::Ok => "ok: a unique, consistent match",
+            Status::LowTexture => "low texture: too little detail to match — pick a point with visible detail",
+            Status::Ambiguous => "ambiguous: a repeated pattern — try a larger area or another point",
+            Status::Inconsistent => "inconsistent: matching back lands elsewhere — the point may be hidden in the right picture",
+            Status::OutOfRange => "out of range: the best match is at the edge of the search — widen --min-disp/--max-disp",
+            Status::Border => "border: too near the picture's edge for a window",
+            Status::Infinite => "infinite: no measurable disparity — too far away, or the pictures are swapped",
+        }
+    }
+}
+
+impl std::fmt::Display for Status {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+/// Settings of the default matcher.
+#[derive(Debug, Clone, PartialEq)]
+pub struct MatchOptions {
+    pub cost: Cost,
+    /// A fixed odd window size; `None` chooses one per point from [`WINDOW_LADDER`].
+    pub window: Option<usize>,
+    /// Smallest disparity searched, px (negative for converging cameras).
+    pub min_disp: i32,
+    /// Largest disparity searched, px.
+    pub max_disp: i32,
+    /// Rows searched above and below, px, for pairs that are not perfectly aligned.
+    pub vertical_tolerance: usize,
+    /// Refine the subpixel disparity by fitting the intensities (removes pixel-locking).
+    pub refine: bool,
+}
+
+impl Default for MatchOptions {
+    fn default() -> Self {
+        MatchOptions {
+            cost: Cost::Zncc,
+            window: None,
+            min_disp: 0,
+            max_disp: 256,
+            vertical_tolerance: 4,
+            refine: true,
+        }
+    }
+}
+
+/// Window sizes tried, smallest first, when the window is chosen per point. Small
+/// windows keep to one surface; larger ones are taken only when a small one cannot
+/// give a textured, unique, consistent match.
+pub const WINDOW_LADDER: [usize; 6] = [9, 13, 17, 23, 31, 41];
+
+/// What a matcher found for one point.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct PointMatch {
+    pub status: Status,
+    /// The matched position in the right picture; `None` when no guess exists (border).
+    pub right: Option<RightPx>,
+    /// `y_right − y_left`, px.
+    pub vertical_offset_px: f64,
+    /// `x_left − x_right`, px.
+    pub disparity_px: Option<f64>,
+    /// One standard deviation of the disparity, px, from this match's own fit.
+    pub disparity_sigma_px: Option<f64>,
+    /// 0 (worthless) to 1 (certain); see [`match_point`].
+    pub confidence: f64,
+    /// Side of the square window used, px.
+    pub window: usize,
+    /// Cost along the search at the chosen row: `curve[i]` belongs to disparity
+    /// `curve_min_disp + i`; lower is better.
+    pub curve: Vec<f32>,
+    pub curve_min_disp: i32,
+}
+
+impl PointMatch {
+    fn border(window: usize) -> Self {
+        PointMatch {
+            status: Status::Border,
+            right: None,
+            vertical_offset_px: 0.0,
+            disparity_px: None,
+            disparity_sigma_px: None,
+            confidence: 0.0,
+            window,
+            curve: Vec::new(),
+            curve_min_disp: 0,
+        }
+    }
+}
+
+fn check_pair(left: &GrayImage, right: &GrayImage) -> Result<()> {
+    if left.width() != right.width() || left.height() != right.height() {
+        return Err(Error::SizeMismatch {
+            left_w: left.width(),
+            left_h: left.height(),
+            right_w: right.width(),
+            right_h: right.height(),
+        });
+    }
+    Ok(())
+}
+
+fn check_point(left: &GrayImage, p: LeftPx) -> Result<(usize, usize)> {
+    let (w, h) = (left.width() as f64, left.height() as f64);
+    if !(p.x.is_finite() && p.y.is_finite())
+        || p.x < -0.5
+        || p.y < -0.5
+        || p.x >= w - 0.5
+        || p.y >= h - 0.5
+    {
+        return Err(Error::Point {
+            x: p.x,
+            y: p.y,
+            message: format!("is outside the {}x{} picture", left.width(), left.height()),
+        });
+    }
+    Ok((p.x.round() as usize, p.y.round() as usize))
+}
+
+fn check_range(min_disp: i32, max_disp: i32, width: usize) -> Result<()> {
+    if max_disp < min_disp {
+        return Err(Error::invalid(
+            "disparity range",
+            format!("--max-disp ({max_disp}) must be ≥ --min-disp ({min_disp})"),
+        ));
+    }
+    if max_disp.unsigned_abs() as usize >= width || min_disp.unsigned_abs() as usize >= width {
+        return Err(Error::invalid(
+            "disparity range",
+            format!("|disparity| must be below the picture width ({width} px), found {min_disp}..{max_disp}"),
+        ));
+    }
+    Ok(())
+}
+
+// ---------------------------------------------------------------------------
+// Costs along a strip
+// ---------------------------------------------------------------------------
+
+/// Costs of the `(2h+1)²` window of `a` centred at `(xa, ya)` against windows of `b`
+/// centred at `(xb0 + k, yb)` for `k in 0..n`. The caller guarantees every window fits.
+/// `weights` (row-major, one per window pixel) make every cost a weighted one.
+///
+/// Loops run over the candidates innermost so that they vectorise (a dot product
+/// per candidate would be a floating-point reduction, which the compiler keeps scalar).
+#[allow(clippy::too_many_arguments)]
+fn strip_costs(
+    cost: Cost,
+    a: &GrayImage,
+    xa: usize,
+    ya: usize,
+    b: &GrayImage,
+    yb: usize,
+    xb0: usize,
+    n: usize,
+    h: usize,
+    weights: Option<&[f32]>,
+    out: &mut Vec<f32>,
+) {
+    let w = 2 * h + 1;
+    let span = n + w - 1;
+    out.clear();
+    out.resize(n, 0.0);
+    let total: f32 = weights.map_or((w * w) as f32, |ws| ws.iter().sum());
+    let wt = |r: usize, c: usize| weights.map_or(1.0, |ws| ws[r * w + c]);
+    match cost {
+        Cost::Sad | Cost::Ssd => {
+            for r in 0..w {
+                let arow = &a.row(ya + r - h)[xa - h..xa + h + 1];
+                let brow = &b.row(yb + r - h)[xb0 - h..xb0 - h + span];
+                for (c, &av) in arow.iter().enumerate() {
+                    let bs = &brow[c..c + n];
+                    let k = wt(r, c);
+                    if cost == Cost::Sad {
+                        for (o, &bv) in out.iter_mut().zip(bs) {
+                            *o += k * (av - bv).abs();
+                        }
+                    } else {
+                        for (o, &bv) in out.iter_mut().zip(bs) {
+                            let d = av - bv;
+                            *o += k * d * d;
+                        }
+                    }
+                }
+            }
+            for o in out.iter_mut() {
+                *o /= total;
+            }
+        }
+        Cost::Zncc => zncc_costs(a, xa, ya, b, yb, xb0, n, h, weights, out),
+        Cost::Census => {
+            let ca = census_block(a, xa - h, ya - h, w, w);
+            let cb = census_block(b, xb0 - h, yb - h, span, w);
+            for r in 0..w {
+                let arow = &ca[r * w..(r + 1) * w];
+                let brow = &cb[r * span..(r + 1) * span];
+                for (c, &av) in arow.iter().enumerate() {
+                    let k = wt(r, c);
+                    for (o, &bv) in out.iter_mut().zip(&brow[c..c + n]) {
+                        *o += k * (av ^ bv).count_ones() as f32;
+                    }
+                }
+            }
+            for o in out.iter_mut() {
+                *o /= total;
+            }
+        }
+    }
+}
+
+/// `1 − ρ` for the (weighted) zero-mean normalised cross-correlation.
+///
+/// `b` is taken relative to the mean of `a`: ZNCC ignores a constant offset, and the
+/// smaller magnitudes keep the `f32` sums of squares from cancelling.
+#[allow(clippy::too_many_arguments)]
+fn zncc_costs(
+    a: &GrayImage,
+    xa: usize,
+    ya: usize,
+    b: &GrayImage,
+    yb: usize,
+    xb0: usize,
+    n: usize,
+    h: usize,
+    weights: Option<&[f32]>,
+    out: &mut [f32],
+) {
+    let w = 2 * h + 1;
+    let span = n + w - 1;
+    let ones;
+    let ws: &[f32] = match weights {
+        Some(ws) => ws,
+        None => {
+            ones = vec![1.0f32; w * w];
+            &ones
+        }
+    };
+    let total: f64 = ws.iter().map(|&v| v as f64).sum();
+    let mut patch = Vec::with_capacity(w * w);
+    for r in 0..w {
+        patch.extend_from_slice(&a.row(ya + r - h)[xa - h..xa + h + 1]);
+    }
+    let mean = patch
+        .iter()
+        .zip(ws)
+        .map(|(&v, &k)| (v * k) as f64)
+        .sum::<f64>()
+        / total;
+    let mut norm_a = 0.0f64;
+    for (v, &k) in patch.iter_mut().zip(ws) {
+        *v -= mean as f32;
+        norm_a += (k * *v * *v) as f64;
+    }
+    let mut sb = vec![0.0f32; n];
+    let mut sbb = vec![0.0f32; n];
+    let mut brow = vec![0.0f32; span];
+    let mut brow2 = vec![0.0f32; span];
+    for r in 0..w {
+        for ((o, o2), &v) in brow
+            .iter_mut()
+            .zip(brow2.iter_mut())
+            .zip(&b.row(yb + r - h)[xb0 - h..xb0 - h + span])
+        {
+            *o = v - mean as f32;
+            *o2 = *o * *o;
+        }
+        for c in 0..w {
+            let k = ws[r * w + c];
+            let ka = k * patch[r * w + c];
+            let bs = &brow[c..c + n];
+            let bs2 = &brow2[c..c + n];
+            for i in 0..n {
+                out[i] += ka * bs[i];
+                sb[i] += k * bs[i];
+                sbb[i] += k * bs2[i];
+            }
+        }
+    }
+    for i in 0..n {
+        let (s, s2) = (sb[i] as f64, sbb[i] as f64);
+        let var_b = (s2 - s * s / total).max(0.0);
+        let denom = (norm_a * var_b).sqrt();
+        let rho = if denom > 1e-9 {
+            out[i] as f64 / denom
+        } else {
+            0.0
+        };
+        out[i] = (1.0 - rho.clamp(-1.0, 1.0)) as f32;
+    }
+}
+
+/// Adaptive support weights (Yoon & Kweon 2006): pixels of the window that look like
+/// its centre count more, so a window reaching across a depth edge is ruled by the
+/// centre's own surface rather than by whatever has more contrast.
+fn support_weights(img: &GrayImage, x: usize, y: usize, h: usize) -> Vec<f32> {
+    let w = 2 * h + 1;
+    let mut centre = 0.0;
+    let mut count = 0.0;
+    for yy in y.saturating_sub(1)..=(y + 1).min(img.height() - 1) {
+        for xx in x.saturating_sub(1)..=(x + 1).min(img.width() - 1) {
+            centre += img.get(xx, yy);
+            count += 1.0;
+        }
+    }
+    centre /= count;
+    let gamma_p = (h as f32).max(1.0);
+    let mut out = Vec::with_capacity(w * w);
+    for r in 0..w {
+        let row = img.row(y + r - h);
+        for c in 0..w {
+            let dist =
+                (((r as f32 - h as f32).powi(2) + (c as f32 - h as f32).powi(2)).sqrt()) / gamma_p;
+            let diff = (row[x + c - h] - centre).abs() / limits::GAMMA_GREY;
+            out.push((-(diff + dist)).exp());
+        }
+    }
+    out
+}
+
+/// 5×5 census bits (24 per pixel) for a `cols`×`rows` block whose top-left pixel is
+/// `(x0, y0)`; neighbours outside the picture are clamped to its edge.
+fn census_block(img: &GrayImage, x0: usize, y0: usize, cols: usize, rows: usize) -> Vec<u32> {
+    let (w, h) = (img.width() as isize, img.height() as isize);
+    let at = |x: isize, y: isize| img.get(x.clamp(0, w - 1) as usize, y.clamp(0, h - 1) as usize);
+    let mut out = Vec::with_capacity(cols * rows);
+    for r in 0..rows as isize {
+        for c in 0..cols as isize {
+            let (x, y) = (x0 as isize + c, y0 as isize + r);
+            let centre = at(x, y);
+            let mut bits = 0u32;
+            for dy in -2..=2 {
+                for dx in -2..=2 {
+                    if dx == 0 && dy == 0 {
+                        continue;
+                    }
+                    bits = (bits << 1) | (at(x + dx, y + dy) < centre) as u32;
+                }
+            }
+            out.push(bits);
+        }
+    }
+    out
+}
+
+// ---------------------------------------------------------------------------
+// The paper's method
+// ---------------------------------------------------------------------------
+
+/// The paper's method, exactly: the `n`×`n` patch around the point, the strip of
+/// the same rows `n + 2·reach` wide centred on the point, mean absolute difference
+/// for every position, the lowest wins, integer disparity by eq. (9):
+/// `xL − xR = M/2 − N/2 − k + 1` with `k` counted from 1.
+///
+/// `reach` is the largest |disparity| searched. Strip positions that would leave the
+/// picture are skipped (the paper assumes they don't occur). Only `border` and
+/// `infinite` are reported: the paper has no other checks.
+pub fn match_paper(
+    left: &GrayImage,
+    right: &GrayImage,
+    p: LeftPx,
+    n: usize,
+    reach: usize,
+) -> Result<PointMatch> {
+    check_pair(left, right)?;
+    if n % 2 == 0 || n < 3 {
+        return Err(Error::invalid(
+            "window",
+            format!("the paper's patch must be odd and ≥ 3 px, found {n}"),
+        ));
+    }
+    let (x, y) = check_point(left, p)?;
+    check_range(-(reach as i32), reach as i32, left.width())?;
+    let h = n / 2;
+    let width = left.width();
+    if x < h || x + h >= width || y < h || y + h >= left.height() {
+        return Ok(PointMatch::border(n));
+    }
+    // Strip columns x − H ..= x + H with H = (M − 1)/2, M = n + 2·reach; sub-matrix k
+    // (1-based) has its centre at x − H + (k − 1) + h.
+    let m = n + 2 * reach;
+    let big_h = ((m - 1) / 2) as i64;
+    let centre_of = |k: i64| x as i64 - big_h + (k - 1) + h as i64;
+    let ks: Vec<i64> = (1..=(m - n + 1) as i64)
+        .filter(|&k| centre_of(k) >= h as i64 && centre_of(k) + (h as i64) < width as i64)
+        .collect();
+    if ks.is_empty() {
+        return Ok(PointMatch::border(n));
+    }
+    let mut costs = Vec::new();
+    strip_costs(
+        Cost::Sad,
+        left,
+        x,
+        y,
+        right,
+        y,
+        centre_of(ks[0]) as usize,
+        ks.len(),
+        h,
+        None,
+        &mut costs,
+    );
+    let (best_i, _) = costs
+        .iter()
+        .enumerate()
+        .min_by(|a, b| a.1.total_cmp(b.1))
+        .expect("non-empty");
+    let k = ks[best_i];
+    let disparity = (m as i64 - 1) / 2 - (n as i64 - 1) / 2 - k + 1; // eq. (9) for odd M, N
+    let xr = x as i64 - disparity;
+    // Curve in order of increasing disparity, as for the default matcher.
+    let mut curve = costs.clone();
+    curve.reverse();
+    let curve_min_disp =
+        (m as i64 - 1) / 2 - (n as i64 - 1) / 2 - *ks.last().expect("non-empty") + 1;
+    let status = if disparity <= 0 {
+        Status::Infinite
+    } else {
+        Status::Ok
+    };
+    Ok(PointMatch {
+        status,
+        right: Some(RightPx::new(xr as f64, y as f64)),
+        vertical_offset_px: 0.0,
+        disparity_px: Some(disparity as f64),
+        disparity_sigma_px: Some(1.0),
+        confidence: uniqueness(&costs, best_i),
+        window: n,
+        curve,
+        curve_min_disp: curve_min_disp as i32,
+    })
+}
+
+/// `1 − best / second-best local minimum`: 0 when another place matches as well,
+/// 1 when nothing else comes close.
+fn uniqueness(costs: &[f32], best: usize) -> f64 {
+    let c1 = costs[best] as f64;
+    let c2 = second_minimum(costs, best).map_or(f64::INFINITY, |(_, c)| c as f64);
+    if !c2.is_finite() {
+        1.0
+    } else if c2 <= 0.0 {
+        0.0
+    } else {
+        (1.0 - c1 / c2).clamp(0.0, 1.0)
+    }
+}
+
+/// The best local minimum other than `best` and its immediate neighbours.
+fn second_minimum(costs: &[f32], best: usize) -> Option<(usize, f32)> {
+    let n = costs.len();
+    (0..n)
+        .filter(|&k| k + 1 < best || k > best + 1)
+        .filter(|&k| {
+            (k == 0 || costs[k] <= costs[k - 1]) && (k + 1 == n || costs[k] <= costs[k + 1])
+        })
+        .map(|k| (k, costs[k]))
+        .min_by(|a, b| a.1.total_cmp(&b.1))
+}
+
+// ---------------------------------------------------------------------------
+// The default matcher
+// ---------------------------------------------------------------------------
+
+/// Thresholds behind the statuses. They are in the units of the pictures (grey levels
+/// 0–255) or of the normalised cost, and were set on rendered pairs and checked on the
+/// shared real data; they are not tuned per scene.
+mod limits {
+    /// Standard deviation of the window's grey levels below which it is `low_texture`.
+    pub const MIN_TEXTURE_STD: f64 = 2.0;
+    /// A disparity standard deviation above this is too vague to count as a match.
+    pub const MAX_SIGMA_PX: f64 = 0.75;
+    /// The second minimum must cost at least this much more than the best, relative...
+    pub const MIN_UNIQUENESS: f64 = 0.15;
+    /// ...and absolutely, in units of the best cost's noise.
+    pub const ABS_MARGIN: f64 = 0.004;
+    /// Left-right check: how far the back-match may land, px.
+    pub const LR_TOLERANCE_PX: i32 = 1;
+    /// Floor added in quadrature to the fitted subpixel sigma, px: what the
+    /// interpolation model itself cannot resolve.
+    pub const SIGMA_FLOOR_PX: f64 = 0.02;
+    /// Two window sizes agree when their disparities differ by at most this, px.
+    pub const SCALE_AGREEMENT_PX: f64 = 1.0;
+    /// A row other than the aligned one must cost at most this share of the aligned row's cost.
+    pub const VERTICAL_GAIN: f32 = 0.8;
+    /// Grey-level difference at which a pixel's support weight falls to 1/e.
+    pub const GAMMA_GREY: f32 = 7.0;
+}
+
+/// The default matcher: finds `p` in the right picture with the cost, window and
+/// range of `opts`, refines the disparity to subpixel, checks the match and reports
+/// a status.
+///
+/// The confidence multiplies three factors in 0..1: how well the windows agree after
+/// fitting gain and offset (a correlation), how unique the minimum is
+/// (`1 − best/second`), and a penalty when the back-match disagrees. It orders answers;
+/// the status is the decision.
+pub fn match_point(
+    left: &GrayImage,
+    right: &GrayImage,
+    p: LeftPx,
+    opts: &MatchOptions,
+) -> Result<PointMatch> {
+    check_pair(left, right)?;
+    let (x, y) = check_point(left, p)?;
+    check_range(opts.min_disp, opts.max_disp, left.width())?;
+    if let Some(w) = opts.window {
+        if w % 2 == 0 || w < 3 {
+            return Err(Error::invalid(
+                "window",
+                format!("must be odd and ≥ 3 px, found {w}"),
+            ));
+        }
+        return Ok(match_window(left, right, x, y, w / 2, opts));
+    }
+    // A window is taken when its match is ok and the next size up agrees with it
+    // (the last size: the one below). A false match that slips through every check
+    // at one size seldom lands on the same disparity at another.
+    let results: Vec<PointMatch> = {
+        let mut v = Vec::with_capacity(WINDOW_LADDER.len());
+        for &w in WINDOW_LADDER.iter() {
+            let m = match_window(left, right, x, y, w / 2, opts);
+            let stop = m.status == Status::Border;
+            v.push(m);
+            if stop {
+                break;
+            }
+        }
+        v
+    };
+    let agree = |a: &PointMatch, b: &PointMatch| match (a.disparity_px, b.disparity_px) {
+        (Some(da), Some(db)) => {
+            b.status != Status::Border && (da - db).abs() <= limits::SCALE_AGREEMENT_PX
+        }
+        _ => false,
+    };
+    let usable = results
+        .iter()
+        .take_while(|m| m.status != Status::Border)
+        .count();
+    for i in 0..usable {
+        if results[i].status != Status::Ok {
+            continue;
+        }
+        let partner = if i + 1 < usable {
+            i + 1
+        } else {
+            i.wrapping_sub(1)
+        };
+        if partner < usable && agree(&results[i], &results[partner]) {
+            return Ok(results[i].clone());
+        }
+    }
+    // Nothing confirmed: the most confident answer, marked as not trustworthy.
+    let mut best = results
+        .iter()
+        .take(usable.max(1))
+        .max_by(|a, b| a.confidence.total_cmp(&b.confidence))
+        .cloned()
+        .unwrap_or_else(|| PointMatch::border(WINDOW_LADDER[0]));
+    if best.status == Status::Ok {
+        best.status = Status::Inconsistent;
+    }
+    Ok(best)
+}
+
+/// Integer search over the range at one row offset: costs in order of increasing
+/// disparity (`curve[i]` is disparity `d_lo + i`).
+struct RowSearch {
+    dy: i32,
+    d_lo: i32,
+    curve: Vec<f32>,
+    best: usize,
+}
+
+/// One point at one window size: what every search around it shares.
+struct Probe<'a> {
+    left: &'a GrayImage,
+    right: &'a GrayImage,
+    x: usize,
+    y: usize,
+    h: usize,
+    cost: Cost,
+    weights: Vec<f32>,
+}
+
+impl Probe<'_> {
+    /// Costs for disparities `d_lo..=d_hi` with the right window `dy` rows lower.
+    fn row(&self, dy: i32, d_lo: i32, d_hi: i32) -> RowSearch {
+        // Candidate right centres x − d, i.e. from x − d_hi upward.
+        let n = (d_hi - d_lo + 1) as usize;
+        let xb0 = (self.x as i32 - d_hi) as usize;
+        let yb = (self.y as i32 + dy) as usize;
+        let mut costs = Vec::new();
+        strip_costs(
+            self.cost,
+            self.left,
+            self.x,
+            self.y,
+            self.right,
+            yb,
+            xb0,
+            n,
+            self.h,
+            Some(&self.weights),
+            &mut costs,
+        );
+        costs.reverse();
+        let best = argmin(&costs);
+        RowSearch {
+            dy,
+            d_lo,
+            curve: costs,
+            best,
+        }
+    }
+
+    /// Searches the other rows within the tolerance. A row other than the aligned one
+    /// must beat it clearly: on an aligned pair, noise alone makes some neighbouring
+    /// row win now and then, and each extra row is another chance of a false match.
+    /// When the aligned row already matches well, only the neighbourhood of its
+    /// minimum is searched at the other rows; otherwise every row is searched in full.
+    fn vertical(&self, dys: &[i32], d_lo: i32, d_hi: i32, aligned: RowSearch) -> RowSearch {
+        let c0 = aligned.curve[aligned.best];
+        let needed = c0 * limits::VERTICAL_GAIN;
+        let good = self.cost == Cost::Zncc && c0 < 0.1;
+        let mut best = aligned;
+        let mut best_cost = needed;
+        if !good {
+            for &dy in dys.iter().filter(|&&dy| dy != 0) {
+                let rs = self.row(dy, d_lo, d_hi);
+                if rs.curve[rs.best] < best_cost {
+                    best_cost = rs.curve[rs.best];
+                    best = rs;
+                }
+            }
+            return best;
+        }
+        let d0 = best.d_lo + best.best as i32;
+        let (lo, hi) = ((d0 - 3).max(d_lo), (d0 + 3).min(d_hi));
+        let mut best_dy = 0;
+        for &dy in dys.iter().filter(|&&dy| dy != 0) {
+            let rs = self.row(dy, lo, hi);
+            if rs.curve[rs.best] < best_cost {
+                best_cost = rs.curve[rs.best];
+                best_dy = dy;
+            }
+        }
+        if best_dy != 0 {
+            best = self.row(best_dy, d_lo, d_hi);
+        }
+        best
+    }
+}
+
+fn argmin(v: &[f32]) -> usize {
+    let mut best = 0;
+    for (i, &c) in v.iter().enumerate() {
+        if c < v[best] {
+            best = i;
+        }
+    }
+    best
+}
+
+fn match_window(
+    left: &GrayImage,
+    right: &GrayImage,
+    x: usize,
+    y: usize,
+    h: usize,
+    opts: &MatchOptions,
+) -> PointMatch {
+    let width = left.width() as i32;
+    let height = left.height() as i32;
+    let (xi, yi, hi) = (x as i32, y as i32, h as i32);
+    let w = 2 * h + 1;
+    if xi < hi || xi + hi >= width || yi < hi || yi + hi >= height {
+        return PointMatch::border(w);
+    }
+    // Disparities whose right window fits: h ≤ x − d ≤ width − 1 − h.
+    let d_lo = opts.min_disp.max(xi + hi + 1 - width);
+    let d_hi = opts.max_disp.min(xi - hi);
+    if d_hi - d_lo < 2 {
+        return PointMatch::border(w);
+    }
+    let vt = opts.vertical_tolerance as i32;
+    let dys: Vec<i32> = (-vt..=vt)
+        .filter(|&dy| yi + dy - hi >= 0 && yi + dy + hi < height)
+        .collect();
+
+    let probe = Probe {
+        left,
+        right,
+        x,
+        y,
+        h,
+        cost: opts.cost,
+        weights: support_weights(left, x, y, h),
+    };
+    let texture_std = window_std(left, x, y, h);
+    let mut rs = probe.row(0, d_lo, d_hi);
+    if vt > 0 {
+        rs = probe.vertical(&dys, d_lo, d_hi, rs);
+    }
+    let n = rs.curve.len();
+    let best = rs.best;
+    let d_int = rs.d_lo + best as i32;
+    let c1 = rs.curve[best] as f64;
+    let second = second_minimum(&rs.curve, best);
+    let unique = uniqueness(&rs.curve, best);
+    let c2 = second.map_or(f64::INFINITY, |(_, c)| c as f64);
+
+    // Subpixel: the fit that suits the cost, then (optionally) an intensity fit.
+    let frac = if best > 0 && best + 1 < n {
+        let (cm, c0, cp) = (rs.curve[best - 1] as f64, c1, rs.curve[best + 1] as f64);
+        match opts.cost {
+            Cost::Ssd | Cost::Zncc => parabola(cm, c0, cp),
+            Cost::Sad | Cost::Census => equiangular(cm, c0, cp),
+        }
+    } else {
+        0.0
+    };
+    let yr = (yi + rs.dy) as usize;
+    let mut disparity = d_int as f64 + frac;
+    let mut sigma = 0.5;
+    let mut quality = (1.0 - c1).clamp(0.0, 1.0);
+    if let Some(fit) = fit_shift(left, right, x, y, yr, h, disparity, &probe.weights) {
+        if opts.refine && (fit.disparity - disparity).abs() <= 1.0 {
+            disparity = fit.disparity;
+        }
+        sigma = fit.sigma.hypot(limits::SIGMA_FLOOR_PX);
+        quality = fit.correlation;
+    }
+
+    // Back-match from the right window into the left picture, with the right
+    // window's own support weights.
+    let xr_int = xi - d_int;
+    let back_lo = d_lo.max(opts.min_disp);
+    let back_hi = opts.max_disp.min(width - 1 - hi - xr_int);
+    let consistent = if back_hi - back_lo >= 0 && xr_int >= hi {
+        let mut back = Vec::new();
+        let nb = (back_hi - back_lo + 1) as usize;
+        let wr = support_weights(right, xr_int as usize, yr, h);
+        strip_costs(
+            opts.cost,
+            right,
+            xr_int as usize,
+            yr,
+            left,
+            y,
+            (xr_int + back_lo) as usize,
+            nb,
+            h,
+            Some(&wr),
+            &mut back,
+        );
+        let d_back = back_lo + argmin(&back) as i32;
+        (d_back - d_int).abs() <= limits::LR_TOLERANCE_PX
+    } else {
+        false
+    };
+
+    let at_edge = best == 0 || best + 1 == n;
+    let ambiguous = unique < limits::MIN_UNIQUENESS || c2 - c1 < limits::ABS_MARGIN;
+    let status = if texture_std < limits::MIN_TEXTURE_STD || sigma > limits::MAX_SIGMA_PX {
+        Status::LowTexture
+    } else if at_edge {
+        Status::OutOfRange
+    } else if ambiguous {
+        Status::Ambiguous
+    } else if !consistent {
+        Status::Inconsistent
+    } else if disparity <= 0.0 {
+        Status::Infinite
+    } else {
+        Status::Ok
+    };
+    let confidence =
+        (quality.clamp(0.0, 1.0) * unique.min(1.0).sqrt() * if consistent { 1.0 } else { 0.25 })
+            .clamp(0.0, 1.0);
+    PointMatch {
+        status,
+        right: Some(RightPx::new(x as f64 - disparity, yr as f64)),
+        vertical_offset_px: rs.dy as f64,
+        disparity_px: Some(disparity),
+        disparity_sigma_px: Some(sigma),
+        confidence,
+        window: w,
+        curve: rs.curve,
+        curve_min_disp: rs.d_lo,
+    }
+}
+
+fn window_std(img: &GrayImage, x: usize, y: usize, h: usize) -> f64 {
+    let (mut s, mut s2) = (0.0f64, 0.0f64);
+    for r in y - h..=y + h {
+        for &v in &img.row(r)[x - h..=x + h] {
+            s += v as f64;
+            s2 += (v as f64) * (v as f64);
+        }
+    }
+    let n = ((2 * h + 1) * (2 * h + 1)) as f64;
+    ((s2 - s * s / n) / n).max(0.0).sqrt()
+}
+
+/// Vertex of the parabola through three costs, as an offset from the middle one.
+fn parabola(cm: f64, c0: f64, cp: f64) -> f64 {
+    let den = cm - 2.0 * c0 + cp;
+    if den > 0.0 {
+        (0.5 * (cm - cp) / den).clamp(-0.5, 0.5)
+    } else {
+        0.0
+    }
+}
+
+/// Equiangular (V-shaped) fit, which suits costs that grow linearly (SAD, census).
+fn equiangular(cm: f64, c0: f64, cp: f64) -> f64 {
+    let den = if cm < cp { cp - c0 } else { cm - c0 };
+    if den > 0.0 {
+        (0.5 * (cm - cp) / den).clamp(-0.5, 0.5)
+    } else {
+        0.0
+    }
+}
+
+struct ShiftFit {
+    disparity: f64,
+    sigma: f64,
+    correlation: f64,
+}
+
+/// Keys' cubic convolution (a = −0.5) at fractional `x` of a row: value and derivative.
+#[inline]
+fn cubic(row: &[f32], x: f64) -> (f64, f64) {
+    let i = x.floor() as isize;
+    let t = x - i as f64;
+    let n = row.len() as isize;
+    let p = |k: isize| row[(i + k).clamp(0, n - 1) as usize] as f64;
+    let (p0, p1, p2, p3) = (p(-1), p(0), p(1), p(2));
+    let a = -0.5 * p0 + 1.5 * p1 - 1.5 * p2 + 0.5 * p3;
+    let b = p0 - 2.5 * p1 + 2.0 * p2 - 0.5 * p3;
+    let c = -0.5 * p0 + 0.5 * p2;
+    (
+        (((a * t) + b) * t + c) * t + p1,
+        (3.0 * a * t + 2.0 * b) * t + c,
+    )
+}
+
+/// Fits `left(x + u, y + v) ≈ g · right(x + u − d, yr + v) + o` over the window by
+/// Gauss–Newton in `(d, g, o)`, with the right picture interpolated by cubic
+/// convolution. Fitting the intensities instead of a parabola through three costs
+/// removes the bias towards integer disparities (pixel-locking). The disparity's
+/// standard deviation follows from the residual and the window's gradient energy.
+#[allow(clippy::too_many_arguments)]
+fn fit_shift(
+    left: &GrayImage,
+    right: &GrayImage,
+    x: usize,
+    y: usize,
+    yr: usize,
+    h: usize,
+    d0: f64,
+    weights: &[f32],
+) -> Option<ShiftFit> {
+    let hi = h as f64;
+    let w = 2 * h + 1;
+    let width = right.width() as f64;
+    let mut d = d0;
+    let (mut g, mut o) = (1.0f64, 0.0f64);
+    let total: f64 = weights.iter().map(|&k| k as f64).sum();
+    let mut last = None;
+    for _ in 0..8 {
+        let xs = x as f64 - d;
+        if xs - hi < 1.0 || xs + hi > width - 3.0 {
+            return None;
+        }
+        // Weighted normal equations for the update of (d, g, o).
+        let mut jtj = [[0.0f64; 3]; 3];
+        let mut jtr = [0.0f64; 3];
+        let (mut sse, mut sl, mut sl2) = (0.0, 0.0, 0.0);
+        for v in 0..w {
+            let lrow = left.row(y + v - h);
+            let rrow = right.row(yr + v - h);
+            for u in 0..w {
+                let k = weights[v * w + u] as f64;
+                let l = lrow[x + u - h] as f64;
+                let (rv, rd) = cubic(rrow, xs + u as f64 - hi);
+                let res = l - (g * rv + o);
+                // ∂(g·R(x − d) + o)/∂(d, g, o)
+                let j = [-g * rd, rv, 1.0];
+                for a in 0..3 {
+                    jtr[a] += k * j[a] * res;
+                    for b in 0..3 {
+                        jtj[a][b] += k * j[a] * j[b];
+                    }
+                }
+                sse += k * res * res;
+                sl += k * l;
+                sl2 += k * l * l;
+            }
+        }
+        let sst = (sl2 - sl * sl / total).max(1e-9);
+        let step = solve3(jtj, jtr)?;
+        let inv00 = inverse00(jtj)?;
+        let dof = (total - 3.0).max(1.0);
+        last = Some(ShiftFit {
+            disparity: d,
+            sigma: (sse / dof * inv00).max(0.0).sqrt(),
+            correlation: (1.0 - sse / sst).max(0.0).sqrt(),
+        });
+        d += step[0];
+        g += step[1];
+        o += step[2];
+        if !(d.is_finite() && g.is_finite()) || g <= 0.0 {
+            return None;
+        }
+        if step[0].abs() < 1e-4 {
+            break;
+        }
+    }
+    let mut fit = last?;
+    fit.disparity = d;
+    Some(fit)
+}
+
+fn det3(m: &[[f64; 3]; 3]) -> f64 {
+    m[0][0] * (m[1][1] * m[2][2] - m[1][2] * m[2][1])
+        - m[0][1] * (m[1][0] * m[2][2] - m[1][2] * m[2][0])
+        + m[0][2] * (m[1][0] * m[2][1] - m[1][1] * m[2][0])
+}
+
+/// Solves `m · s = r` by Cramer's rule (3×3, well-conditioned by construction).
+fn solve3(m: [[f64; 3]; 3], r: [f64; 3]) -> Option<[f64; 3]> {
+    let det = det3(&m);
+    if det.abs() < 1e-12 {
+        return None;
+    }
+    let mut s = [0.0; 3];
+    for (i, si) in s.iter_mut().enumerate() {
+        let mut mi = m;
+        for row in 0..3 {
+            mi[row][i] = r[row];
+        }
+        *si = det3(&mi) / det;
+    }
+    Some(s)
+}
+
+/// Element (0, 0) of the inverse: the variance factor of the disparity.
+fn inverse00(m: [[f64; 3]; 3]) -> Option<f64> {
+    let det = det3(&m);
+    if det.abs() < 1e-12 {
+        return None;
+    }
+    Some((m[1][1] * m[2][2] - m[1][2] * m[2][1]) / det)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn subpixel_fits_find_the_vertex() {
+        // Parabola through (−1, 4), (0, 1), (1, 2) has its vertex at x = 1/4·... computed by hand:
+        // c(x) = a x² + b x + c0 with a = (4 + 2 − 2)/2 = 2, b = (2 − 4)/2 = −1 → x* = 1/4.
+        assert!((parabola(4.0, 1.0, 2.0) - 0.25).abs() < 1e-12);
+        // V through (−1, 3), (0, 1), (1, 2): slopes ±2, vertex where lines cross: x = 0.25.
+        assert!((equiangular(3.0, 1.0, 2.0) - 0.25).abs() < 1e-12);
+        assert_eq!(parabola(1.0, 1.0, 1.0), 0.0);
+    }
+
+    #[test]
+    fn cubic_interpolates_samples_and_lines() {
+        let row: Vec<f32> = (0..10).map(|i| 3.0 * i as f32 + 1.0).collect();
+        let (v, dv) = cubic(&row, 4.3);
+        assert!((v - (3.0 * 4.3 + 1.0)).abs() < 1e-9, "{v}");
+        assert!((dv - 3.0).abs() < 1e-9);
+        assert_eq!(cubic(&row, 5.0).0, 16.0);
+    }
+
+    #[test]
+    fn second_minimum_skips_the_best_basin() {
+        let c = [5.0, 3.0, 1.0, 3.0, 5.0, 2.0, 5.0];
+        assert_eq!(second_minimum(&c, 2), Some((5, 2.0)));
+        assert!((uniqueness(&c, 2) - 0.5).abs() < 1e-12);
+        let flat = [5.0, 4.0, 1.0, 4.0, 5.0];
+        assert_eq!(second_minimum(&flat, 2), None);
+        assert_eq!(uniqueness(&flat, 2), 1.0);
+    }
+
+    /// A band-limited texture (a sum of sinusoids), so a fractional shift is exact.
+    fn texture(seed: u64) -> impl Fn(f64, f64) -> f32 {
+        let mut state = seed;
+        let mut next = move || {
+            state = state
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (state >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let waves: Vec<(f64, f64, f64, f64)> = (0..40)
+            .map(|_| {
+                let period = 3.0 + 20.0 * next();
+                let angle = std::f64::consts::PI * next();
+                let amp = 6.0 + 10.0 * next();
+                (
+                    angle.cos() / period,
+                    angle.sin() / period,
+                    amp,
+                    6.283 * next(),
+                )
+            })
+            .collect();
+        move |x, y| {
+            let v: f64 = waves
+                .iter()
+                .map(|&(fx, fy, a, p)| a * (std::f64::consts::TAU * (fx * x + fy * y) + p).sin())
+                .sum();
+            (128.0 + v * 0.8) as f32
+        }
+    }
+
+    fn shifted_pair(d: f64, dy: f64, gain: f32, seed: u64) -> (GrayImage, GrayImage) {
+        let t = texture(seed);
+        let left = GrayImage::from_fn(200, 80, |x, y| t(x as f64, y as f64));
+        let right = GrayImage::from_fn(200, 80, |x, y| gain * t(x as f64 + d, y as f64 - dy) + 5.0);
+        (left, right)
+    }
+
+    #[test]
+    fn subpixel_shifts_are_found_without_pixel_locking() {
+        let mut errs = Vec::new();
+        for (i, &d) in [10.0, 10.1, 10.25, 10.5, 10.75, 10.9, 23.3, 31.62]
+            .iter()
+            .enumerate()
+        {
+            let (l, r) = shifted_pair(d, 0.0, 1.0, i as u64);
+            for &x in &[80.0, 120.0, 150.0] {
+                let m = match_point(
+                    &l,
+                    &r,
+                    LeftPx::new(x, 40.0),
+                    &MatchOptions {
+                        max_disp: 60,
+                        ..MatchOptions::default()
+                    },
+                )
+                .unwrap();
+                assert_eq!(m.status, Status::Ok, "d = {d}");
+                errs.push(m.disparity_px.unwrap() - d);
+            }
+        }
+        let rms = (errs.iter().map(|e| e * e).sum::<f64>() / errs.len() as f64).sqrt();
+        assert!(rms < 0.02, "rms {rms}, errors {errs:?}");
+    }
+
+    #[test]
+    fn gain_and_vertical_offset_are_handled() {
+        let (l, r) = shifted_pair(17.4, 3.0, 0.7, 9);
+        let m = match_point(
+            &l,
+            &r,
+            LeftPx::new(120.0, 40.0),
+            &MatchOptions {
+                max_disp: 60,
+                ..MatchOptions::default()
+            },
+        )
+        .unwrap();
+        assert_eq!(m.status, Status::Ok);
+        assert_eq!(m.vertical_offset_px, 3.0);
+        assert!(
+            (m.disparity_px.unwrap() - 17.4).abs() < 0.05,
+            "{:?}",
+            m.disparity_px
+        );
+    }
+
+    #[test]
+    fn every_cost_finds_an_integer_shift() {
+        let (l, r) = shifted_pair(12.0, 0.0, 1.0, 3);
+        for cost in [Cost::Sad, Cost::Ssd, Cost::Zncc, Cost::Census] {
+            let opts = MatchOptions {
+                cost,
+                max_disp: 40,
+                window: Some(15),
+                ..MatchOptions::default()
+            };
+            let m = match_point(&l, &r, LeftPx::new(100.0, 40.0), &opts).unwrap();
+            assert!(
+                (m.disparity_px.unwrap() - 12.0).abs() < 0.1,
+                "{cost:?}: {:?}",
+                m.disparity_px
+            );
+        }
+    }
+
+    #[test]
+    fn paper_method_gives_integer_disparity_by_eq9() {
+        let (l, r) = shifted_pair(14.0, 0.0, 1.0, 5);
+        let m = match_paper(&l, &r, LeftPx::new(100.0, 40.0), 11, 30).unwrap();
+        assert_eq!(m.disparity_px, Some(14.0));
+        assert_eq!(m.right.unwrap().x, 86.0);
+        // Curve index of disparity 14 is the minimum.
+        let i = (14 - m.curve_min_disp) as usize;
+        assert_eq!(argmin(&m.curve), i);
+    }
+}
