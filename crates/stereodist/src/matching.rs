@@ -854,13 +854,14 @@ fn match_window(
 
     let at_edge = best == 0 || best + 1 == n;
     let ambiguous = unique < limits::MIN_UNIQUENESS || c2 - c1 < limits::ABS_MARGIN;
-    let status = if texture_std < limits::MIN_TEXTURE_STD || sigma > limits::MAX_SIGMA_PX {
+    let status = if texture_std < limits::MIN_TEXTURE_STD {
         Status::LowTexture
     } else if at_edge {
         Status::OutOfRange
     } else if ambiguous {
         Status::Ambiguous
-    } else if !consistent {
+    } else if !consistent || sigma > limits::MAX_SIGMA_PX {
+        // A vague fit on a textured window: the two windows do not show the same thing.
         Status::Inconsistent
     } else if disparity <= 0.0 {
         Status::Infinite

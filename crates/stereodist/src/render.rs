@@ -904,21 +904,31 @@ const GRADIENT_NOISE_RMS: f64 = 0.304;
 fn gradient_noise(x: f64, y: f64, seed: u32) -> f32 {
     let (ix, fx) = floor_split(x);
     let (iy, fy) = floor_split(y);
-    let g = |i: i32, j: i32, dx: f32, dy: f32| {
-        let (gx, gy) =
-            GRADIENTS[(hash2(ix.wrapping_add(i), iy.wrapping_add(j), seed) & 15) as usize];
-        gx * dx + gy * dy
+    // The extreme of 2-D gradient noise with unit gradients is √½.
+    interpolate_cell(&cell_gradients(ix, iy, seed), fx, fy) * std::f32::consts::SQRT_2
+}
+
+/// The gradients at the four corners of lattice cell `(ix, iy)`.
+#[inline(always)]
+fn cell_gradients(ix: i32, iy: i32, seed: u32) -> [(f32, f32); 4] {
+    let g = |i: i32, j: i32| {
+        GRADIENTS[(hash2(ix.wrapping_add(i), iy.wrapping_add(j), seed) & 15) as usize]
     };
-    let n00 = g(0, 0, fx, fy);
-    let n10 = g(1, 0, fx - 1.0, fy);
-    let n01 = g(0, 1, fx, fy - 1.0);
-    let n11 = g(1, 1, fx - 1.0, fy - 1.0);
+    [g(0, 0), g(1, 0), g(0, 1), g(1, 1)]
+}
+
+/// Gradient noise inside one cell, at fractional position `(fx, fy)`.
+#[inline(always)]
+fn interpolate_cell(g: &[(f32, f32); 4], fx: f32, fy: f32) -> f32 {
+    let n00 = g[0].0 * fx + g[0].1 * fy;
+    let n10 = g[1].0 * (fx - 1.0) + g[1].1 * fy;
+    let n01 = g[2].0 * fx + g[2].1 * (fy - 1.0);
+    let n11 = g[3].0 * (fx - 1.0) + g[3].1 * (fy - 1.0);
     let u = fx * fx * fx * (fx * (fx * 6.0 - 15.0) + 10.0);
     let v = fy * fy * fy * (fy * (fy * 6.0 - 15.0) + 10.0);
     let a = n00 + (n10 - n00) * u;
     let b = n01 + (n11 - n01) * u;
-    // The extreme of 2-D gradient noise with unit gradients is √½.
-    (a + (b - a) * v) * std::f32::consts::SQRT_2
+    a + (b - a) * v
 }
 
 /// `(⌊x⌋, x − ⌊x⌋)`, without the libm call `f64::floor` costs on baseline x86-64.
@@ -954,9 +964,63 @@ impl PreparedNoise {
         }
         self.mean + self.contrast * sum
     }
+
+    /// The sum of [`PreparedNoise::eval`] over the rays of one pixel, octave by octave
+    /// so that rays falling in the same lattice cell share its gradients.
+    fn eval_sum(&self, rays: &[Sample]) -> f32 {
+        let mut sum = 0.0f32;
+        for o in &self.octaves {
+            let mut cell = (i32::MIN, i32::MIN);
+            let mut grads = [(0.0f32, 0.0f32); 4];
+            for r in rays {
+                let w = fade_weight(o.spacing_m * r.inv_footprint);
+                if w > 0.0 {
+                    let (ix, fx) = floor_split(o.r00 * r.s + o.r01 * r.t + o.off_x);
+                    let (iy, fy) = floor_split(o.r10 * r.s + o.r11 * r.t + o.off_y);
+                    if (ix, iy) != cell {
+                        cell = (ix, iy);
+                        grads = cell_gradients(ix, iy, o.seed);
+                    }
+                    sum += w * o.amplitude * interpolate_cell(&grads, fx, fy);
+                }
+            }
+        }
+        rays.len() as f32 * self.mean + self.contrast * sum * std::f32::consts::SQRT_2
+    }
+}
+
+/// A ray's hit in the surface's texture coordinates, with its footprint.
+#[derive(Clone, Copy, Default)]
+struct Sample {
+    s: f64,
+    t: f64,
+    footprint_m: f64,
+    inv_footprint: f64,
 }
 
 impl PreparedTexture {
+    /// The sum of the grey levels of one pixel's rays, all on this surface.
+    fn shade_sum(&self, rays: &[Sample], half: Option<(f64, f64)>) -> f32 {
+        match self {
+            PreparedTexture::Flat(g) => g * rays.len() as f32,
+            PreparedTexture::Noise(n) => n.eval_sum(rays),
+            PreparedTexture::MarkerBoard { frame_m, panel, .. }
+                if half.map_or(true, |(hu, hv)| {
+                    rays.iter().all(|r| {
+                        (hu - r.s.abs()).min(hv - r.t.abs()) - frame_m >= 0.5 * r.footprint_m
+                    })
+                }) =>
+            {
+                // Wholly inside the panel: batch it.
+                panel.eval_sum(rays)
+            }
+            _ => rays
+                .iter()
+                .map(|r| self.shade(r.s, r.t, half, r.footprint_m))
+                .sum(),
+        }
+    }
+
     /// The grey level at `(s, t)`; `half` is the rectangle's half-extents (for the
     /// marker frame) and `footprint_m` the metres one pixel covers there.
     #[inline]
@@ -1129,11 +1193,46 @@ impl<'a> Camera<'a> {
         (a0 * s, b0 * s, s.abs().max(radial.abs()))
     }
 
+    /// The surfaces that rays of picture row `y` can hit (in scene order, so ties
+    /// still go to the earlier surface): a row crosses few boards.
+    fn row_candidates(&self, y: f64, width: usize) -> Vec<u32> {
+        // With the validated distortion, b is monotonic in y and extreme at the
+        // picture's sides or at x = cx; rays of the row lie within y ± ½.
+        let xs = [
+            -0.5,
+            self.cx.clamp(-0.5, width as f64 - 0.5),
+            width as f64 - 0.5,
+        ];
+        let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
+        for x in xs {
+            for yy in [y - 0.5, y + 0.5] {
+                let b = self.ray(x, yy).1;
+                lo = lo.min(b);
+                hi = hi.max(b);
+            }
+        }
+        let pad = 1e-9 * (1.0 + lo.abs().max(hi.abs()));
+        (0..self.facing.len() as u32)
+            .filter(|&i| {
+                self.facing[i as usize]
+                    .bbox
+                    .map_or(true, |bb| bb[3] >= lo - pad && bb[2] <= hi + pad)
+            })
+            .collect()
+    }
+
     /// The nearest surface along `(a, b, 1)` and its depth.
     #[inline]
     fn hit(&self, a: f64, b: f64) -> (u32, f64) {
+        self.hit_among(0..self.facing.len() as u32, a, b)
+    }
+
+    /// The nearest of the surfaces `candidates` along `(a, b, 1)`, and its depth.
+    #[inline]
+    fn hit_among(&self, candidates: impl IntoIterator<Item = u32>, a: f64, b: f64) -> (u32, f64) {
         let mut best = (NO_SURFACE, f64::INFINITY);
-        for (i, (s, fc)) in self.scene.surfaces.iter().zip(&self.facing).enumerate() {
+        for i in candidates {
+            let (s, fc) = (&self.scene.surfaces[i as usize], &self.facing[i as usize]);
             if let Some(bb) = fc.bbox {
                 if a < bb[0] || a > bb[1] || b < bb[2] || b > bb[3] {
                     continue;
@@ -1151,19 +1250,28 @@ impl<'a> Camera<'a> {
                     continue;
                 }
             }
-            best = (i as u32, z);
+            best = (i, z);
         }
         best
     }
 
-    /// The surface and grey level seen at picture position `(x, y)`.
+    /// The grey level seen at picture position `(x, y)`.
     #[inline]
-    fn trace(&self, x: f64, y: f64) -> (u32, f32) {
+    fn trace(&self, candidates: &[u32], x: f64, y: f64) -> f32 {
         let (a, b, mag) = self.ray(x, y);
-        let (id, z) = self.hit(a, b);
+        let (id, z) = self.hit_among(candidates.iter().copied(), a, b);
         if id == NO_SURFACE {
-            return (id, self.scene.background);
+            return self.scene.background;
         }
+        let r = self.sample(id, a, b, z, mag);
+        let s = &self.scene.surfaces[id as usize];
+        s.texture.shade(r.s, r.t, s.half, r.footprint_m)
+    }
+
+    /// Texture coordinates and footprint of the hit at depth `z` on surface `id`
+    /// along `(a, b, 1)`.
+    #[inline]
+    fn sample(&self, id: u32, a: f64, b: f64, z: f64, mag: f64) -> Sample {
         let s = &self.scene.surfaces[id as usize];
         let fc = &self.facing[id as usize];
         let su = fc.ou + z * (s.u[0] * a + s.u[1] * b + s.u[2]);
@@ -1180,7 +1288,12 @@ impl<'a> Camera<'a> {
             let ey = (a * qy).powi(2) + (1.0 - b * qy).powi(2) + qy * qy;
             z / self.f * ex.max(ey).sqrt() * mag
         };
-        (id, s.texture.shade(su, sv, s.half, footprint))
+        Sample {
+            s: su,
+            t: sv,
+            footprint_m: footprint,
+            inv_footprint: 1.0 / footprint,
+        }
     }
 }
 
@@ -1216,48 +1329,58 @@ fn render_camera(scene: &Prepared, opts: &RenderOptions, shot: &Shot) -> GrayIma
     let mut data = vec![0.0f32; w * h];
     data.par_chunks_mut(w).enumerate().for_each(|(y, row)| {
         let yf = y as f64;
+        let cands = cam.row_candidates(yf, w);
+        let hit_at = |x: f64, y: f64| {
+            let (a, b, _) = cam.ray(x, y);
+            cam.hit_among(cands.iter().copied(), a, b).0
+        };
         // Surfaces at the pixel corners: an edge that crosses a pixel separates some
         // of its corners, even when it slips between the n×n rays.
         let (top, bottom): (Vec<u32>, Vec<u32>) = if n > 1 {
             (0..=w)
                 .map(|xc| {
                     let xcf = xc as f64 - 0.5;
-                    (cam.hit_at(xcf, yf - 0.5), cam.hit_at(xcf, yf + 0.5))
+                    (hit_at(xcf, yf - 0.5), hit_at(xcf, yf + 0.5))
                 })
                 .unzip()
         } else {
             (Vec::new(), Vec::new())
         };
+        let mut rays = [(0.0f64, 0.0f64, 0.0f64, 0.0f64); 64];
+        let mut samples = [Sample::default(); 64];
         for (x, out) in row.iter_mut().enumerate() {
             let xf = x as f64;
-            let mut sum = 0.0f32;
-            let mut first = NO_SURFACE;
-            let mut mixed = false;
-            for (j, &oy) in offsets.iter().enumerate() {
-                for (i, &ox) in offsets.iter().enumerate() {
-                    let (id, g) = cam.trace(xf + ox, yf + oy);
-                    if i == 0 && j == 0 {
-                        first = id;
-                    } else {
-                        mixed |= id != first;
+            let first = if n > 1 { top[x] } else { NO_SURFACE };
+            let mut id0 = first;
+            let mut mixed =
+                n > 1 && (top[x + 1] != first || bottom[x] != first || bottom[x + 1] != first);
+            let mut k = 0;
+            for &oy in &offsets {
+                for &ox in &offsets {
+                    let (a, b, mag) = cam.ray(xf + ox, yf + oy);
+                    let (id, z) = cam.hit_among(cands.iter().copied(), a, b);
+                    if k == 0 && n == 1 {
+                        id0 = id;
                     }
-                    sum += g;
+                    mixed |= id != id0;
+                    rays[k] = (a, b, mag, z);
+                    k += 1;
                 }
             }
-            let mut value = sum / (n * n) as f32;
-            if n > 1 {
-                mixed |= top[x] != first
-                    || top[x + 1] != first
-                    || bottom[x] != first
-                    || bottom[x + 1] != first;
-                if mixed {
-                    let mut fine_sum = 0.0f32;
-                    for &(ox, oy) in &fine {
-                        fine_sum += cam.trace(xf + ox, yf + oy).1;
-                    }
-                    value = fine_sum / (m * m) as f32;
+            let value = if mixed && m > n {
+                fine.iter()
+                    .map(|&(ox, oy)| cam.trace(&cands, xf + ox, yf + oy))
+                    .sum::<f32>()
+                    / (m * m) as f32
+            } else if id0 == NO_SURFACE {
+                scene.background
+            } else {
+                for (smp, &(a, b, mag, z)) in samples.iter_mut().zip(&rays[..k]) {
+                    *smp = cam.sample(id0, a, b, z, mag);
                 }
-            }
+                let surf = &scene.surfaces[id0 as usize];
+                surf.texture.shade_sum(&samples[..k], surf.half) / k as f32
+            };
             let mut g = value * shot.gain + shot.bias;
             if opts.noise_sigma > 0.0 {
                 g += (opts.noise_sigma * gaussian(opts.seed, shot.stream, (y * w + x) as u64))
@@ -1267,14 +1390,6 @@ fn render_camera(scene: &Prepared, opts: &RenderOptions, shot: &Shot) -> GrayIma
         }
     });
     GrayImage::from_vec(w, h, data).expect("the buffer has w·h values")
-}
-
-impl Camera<'_> {
-    #[inline]
-    fn hit_at(&self, x: f64, y: f64) -> u32 {
-        let (a, b, _) = self.ray(x, y);
-        self.hit(a, b).0
-    }
 }
 
 /// The left-referenced truth: disparity, depth and occlusion through each left pixel
