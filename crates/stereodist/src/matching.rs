@@ -940,10 +940,10 @@ fn cubic(row: &[f32], x: f64) -> (f64, f64) {
 }
 
 /// Fits `left(x + u, y + v) ≈ g · right(x + u − d, yr + v) + o` over the window by
-/// Gauss–Newton in `(d, g, o)`, with the right picture interpolated by cubic
+/// weighted Gauss–Newton in `(d, g, o)`, with the right picture interpolated by cubic
 /// convolution. Fitting the intensities instead of a parabola through three costs
 /// removes the bias towards integer disparities (pixel-locking). The disparity's
-/// standard deviation follows from the residual and the window's gradient energy.
+/// standard deviation follows from the residual and the normal equations.
 #[allow(clippy::too_many_arguments)]
 fn fit_shift(
     left: &GrayImage,
@@ -955,21 +955,21 @@ fn fit_shift(
     d0: f64,
     weights: &[f32],
 ) -> Option<ShiftFit> {
+    const P: usize = 3; // d, g, o
     let hi = h as f64;
     let w = 2 * h + 1;
     let width = right.width() as f64;
-    let mut d = d0;
-    let (mut g, mut o) = (1.0f64, 0.0f64);
+    let mut theta = [d0, 1.0, 0.0];
     let total: f64 = weights.iter().map(|&k| k as f64).sum();
     let mut last = None;
-    for _ in 0..8 {
+    for _ in 0..10 {
+        let [d, g, o] = theta;
         let xs = x as f64 - d;
         if xs - hi < 1.0 || xs + hi > width - 3.0 {
             return None;
         }
-        // Weighted normal equations for the update of (d, g, o).
-        let mut jtj = [[0.0f64; 3]; 3];
-        let mut jtr = [0.0f64; 3];
+        let mut jtj = [[0.0f64; P]; P];
+        let mut jtr = [0.0f64; P];
         let (mut sse, mut sl, mut sl2) = (0.0, 0.0, 0.0);
         for v in 0..w {
             let lrow = left.row(y + v - h);
@@ -981,9 +981,9 @@ fn fit_shift(
                 let res = l - (g * rv + o);
                 // ∂(g·R(x − d) + o)/∂(d, g, o)
                 let j = [-g * rd, rv, 1.0];
-                for a in 0..3 {
+                for a in 0..P {
                     jtr[a] += k * j[a] * res;
-                    for b in 0..3 {
+                    for b in a..P {
                         jtj[a][b] += k * j[a] * j[b];
                     }
                 }
@@ -992,19 +992,26 @@ fn fit_shift(
                 sl2 += k * l * l;
             }
         }
+        for a in 0..P {
+            for b in 0..a {
+                jtj[a][b] = jtj[b][a];
+            }
+        }
         let sst = (sl2 - sl * sl / total).max(1e-9);
-        let step = solve3(jtj, jtr)?;
-        let inv00 = inverse00(jtj)?;
-        let dof = (total - 3.0).max(1.0);
+        let step = solve(jtj, jtr)?;
+        let mut e0 = [0.0; P];
+        e0[0] = 1.0;
+        let inv00 = solve(jtj, e0)?[0];
+        let dof = (total - P as f64).max(1.0);
         last = Some(ShiftFit {
             disparity: d,
             sigma: (sse / dof * inv00).max(0.0).sqrt(),
             correlation: (1.0 - sse / sst).max(0.0).sqrt(),
         });
-        d += step[0];
-        g += step[1];
-        o += step[2];
-        if !(d.is_finite() && g.is_finite()) || g <= 0.0 {
+        for (t, s) in theta.iter_mut().zip(step) {
+            *t += s;
+        }
+        if !theta.iter().all(|t| t.is_finite()) || theta[1] <= 0.0 {
             return None;
         }
         if step[0].abs() < 1e-4 {
@@ -1012,40 +1019,37 @@ fn fit_shift(
         }
     }
     let mut fit = last?;
-    fit.disparity = d;
+    fit.disparity = theta[0];
     Some(fit)
 }
 
-fn det3(m: &[[f64; 3]; 3]) -> f64 {
-    m[0][0] * (m[1][1] * m[2][2] - m[1][2] * m[2][1])
-        - m[0][1] * (m[1][0] * m[2][2] - m[1][2] * m[2][0])
-        + m[0][2] * (m[1][0] * m[2][1] - m[1][1] * m[2][0])
-}
-
-/// Solves `m · s = r` by Cramer's rule (3×3, well-conditioned by construction).
-fn solve3(m: [[f64; 3]; 3], r: [f64; 3]) -> Option<[f64; 3]> {
-    let det = det3(&m);
-    if det.abs() < 1e-12 {
-        return None;
-    }
-    let mut s = [0.0; 3];
-    for (i, si) in s.iter_mut().enumerate() {
-        let mut mi = m;
-        for row in 0..3 {
-            mi[row][i] = r[row];
+/// Solves a small symmetric positive system by Gaussian elimination with partial pivoting.
+fn solve<const N: usize>(mut m: [[f64; N]; N], mut r: [f64; N]) -> Option<[f64; N]> {
+    let scale = (0..N)
+        .map(|i| m[i][i].abs())
+        .fold(0.0, f64::max)
+        .max(1e-300);
+    for col in 0..N {
+        let pivot = (col..N).max_by(|&a, &b| m[a][col].abs().total_cmp(&m[b][col].abs()))?;
+        if m[pivot][col].abs() < 1e-12 * scale {
+            return None;
         }
-        *si = det3(&mi) / det;
+        m.swap(col, pivot);
+        r.swap(col, pivot);
+        for row in col + 1..N {
+            let f = m[row][col] / m[col][col];
+            for k in col..N {
+                m[row][k] -= f * m[col][k];
+            }
+            r[row] -= f * r[col];
+        }
     }
-    Some(s)
-}
-
-/// Element (0, 0) of the inverse: the variance factor of the disparity.
-fn inverse00(m: [[f64; 3]; 3]) -> Option<f64> {
-    let det = det3(&m);
-    if det.abs() < 1e-12 {
-        return None;
+    let mut x = [0.0; N];
+    for row in (0..N).rev() {
+        let s: f64 = (row + 1..N).map(|k| m[row][k] * x[k]).sum();
+        x[row] = (r[row] - s) / m[row][row];
     }
-    Some((m[1][1] * m[2][2] - m[1][2] * m[2][1]) / det)
+    Some(x)
 }
 
 #[cfg(test)]
