@@ -1,6 +1,7 @@
 //! The `stereodist` command: a thin layer of subcommands over the library.
 
 mod demo;
+mod eval;
 mod measure;
 mod output;
 
@@ -18,12 +19,16 @@ struct Cli {
     command: Command,
 }
 
+// Parsed once; boxing the larger variant would only add noise.
+#[allow(clippy::large_enum_variant)]
 #[derive(Subcommand)]
 enum Command {
     /// Run the paper's experiment on a rendered scene: marker boards at 10–60 m.
     Demo(demo::DemoArgs),
     /// Measure the distance of points picked in the left picture.
     Measure(measure::MeasureArgs),
+    /// Score dense disparity (SGM, BM) against ground truth, as peer_opencv.py dense.
+    Eval(eval::EvalArgs),
 }
 
 fn main() -> ExitCode {
@@ -31,13 +36,31 @@ fn main() -> ExitCode {
     let result = match cli.command {
         Command::Demo(a) => demo::run(a),
         Command::Measure(a) => measure::run(a),
+        Command::Eval(a) => eval::run(a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
-            // One line: the chain of causes joined, never a backtrace.
-            eprintln!("error: {}", format!("{e:#}").replace('\n', " "));
+            eprintln!("error: {}", one_line(&e));
             ExitCode::FAILURE
         }
     }
+}
+
+/// The chain of causes joined by `: ` on one line, never a backtrace. A cause that the
+/// message so far already ends with is left out: the library's errors often print
+/// their source themselves (`file.png: No such file or directory`).
+fn one_line(e: &anyhow::Error) -> String {
+    let mut msg = String::new();
+    for cause in e.chain() {
+        let text = cause.to_string().replace('\n', " ");
+        if msg.ends_with(&text) {
+            continue;
+        }
+        if !msg.is_empty() {
+            msg.push_str(": ");
+        }
+        msg.push_str(&text);
+    }
+    msg
 }

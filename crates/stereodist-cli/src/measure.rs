@@ -4,37 +4,55 @@ use crate::output::{print_measurements, Format};
 use anyhow::{bail, Context, Result};
 use clap::Args;
 use std::path::{Path, PathBuf};
-use stereodist::{between, load_pair, measure_point, Angle, Cost, FocalSpec, LeftPx, Length, MeasureOptions, Measurement, Method, RigSpec};
+use stereodist::{
+    between, load_pair, measure_point, Angle, Cost, FocalSpec, LeftPx, Length, MeasureOptions,
+    Measurement, Method, RigSpec,
+};
 
 /// Camera constants, shared by every command that turns pixels into metres.
 #[derive(Args, Debug, Clone, Default)]
 pub struct CameraArgs {
     /// Distance between the two cameras, with a unit: 0.2m, 20cm, 200mm, 8in, 0.7ft.
-    #[arg(long, value_name = "LENGTH")]
+    #[arg(long, value_name = "LENGTH", allow_hyphen_values = true)]
     pub baseline: Option<Length>,
     /// Horizontal angle of view across the picture width, with a unit: 50deg or 0.87rad.
-    #[arg(long, value_name = "ANGLE", group = "focal")]
+    #[arg(
+        long,
+        value_name = "ANGLE",
+        group = "focal",
+        allow_hyphen_values = true
+    )]
     pub hfov: Option<Angle>,
     /// Focal length in pixels.
-    #[arg(long, value_name = "PX", group = "focal")]
+    #[arg(
+        long,
+        value_name = "PX",
+        group = "focal",
+        allow_negative_numbers = true
+    )]
     pub focal_px: Option<f64>,
     /// Focal length in millimetres (needs --sensor-width).
-    #[arg(long, value_name = "MM", value_parser = parse_mm, group = "focal", requires = "sensor_width")]
+    #[arg(long, value_name = "MM", value_parser = parse_mm, group = "focal", requires = "sensor_width", allow_hyphen_values = true)]
     pub focal_mm: Option<Length>,
     /// Sensor width, with a unit (e.g. 6.17mm), for --focal-mm.
-    #[arg(long, value_name = "LENGTH", requires = "focal_mm")]
+    #[arg(
+        long,
+        value_name = "LENGTH",
+        requires = "focal_mm",
+        allow_hyphen_values = true
+    )]
     pub sensor_width: Option<Length>,
     /// 35 mm-equivalent focal length in millimetres (same diagonal angle of view).
-    #[arg(long = "focal-35mm", value_name = "MM", value_parser = parse_mm, group = "focal")]
+    #[arg(long = "focal-35mm", value_name = "MM", value_parser = parse_mm, group = "focal", allow_hyphen_values = true)]
     pub focal_35mm: Option<Length>,
     /// Principal point x of the left camera, px (default: picture centre).
-    #[arg(long, value_name = "PX")]
+    #[arg(long, value_name = "PX", allow_negative_numbers = true)]
     pub cx_left: Option<f64>,
     /// Principal point x of the right camera, px (default: picture centre).
-    #[arg(long, value_name = "PX")]
+    #[arg(long, value_name = "PX", allow_negative_numbers = true)]
     pub cx_right: Option<f64>,
     /// Principal point y of both cameras, px (default: picture centre).
-    #[arg(long, value_name = "PX")]
+    #[arg(long, value_name = "PX", allow_negative_numbers = true)]
     pub cy: Option<f64>,
     /// Calibration file: Middlebury calib.txt or KITTI calib (P2/P3).
     #[arg(long, value_name = "FILE")]
@@ -57,7 +75,13 @@ impl CameraArgs {
         } else if let Some(f) = self.focal_px {
             (Some(FocalSpec::Pixels(f)), "--focal-px")
         } else if let (Some(f), Some(s)) = (self.focal_mm, self.sensor_width) {
-            (Some(FocalSpec::Millimetres { focal: f, sensor_width: s }), "--focal-mm/--sensor-width")
+            (
+                Some(FocalSpec::Millimetres {
+                    focal: f,
+                    sensor_width: s,
+                }),
+                "--focal-mm/--sensor-width",
+            )
         } else if let Some(f) = self.focal_35mm {
             (Some(FocalSpec::Equivalent35mm(f)), "--focal-35mm")
         } else {
@@ -89,10 +113,15 @@ pub struct MatchArgs {
     #[arg(long, value_name = "PX")]
     pub window: Option<usize>,
     /// Smallest disparity searched, px (negative for converging cameras).
-    #[arg(long, default_value_t = 0, allow_negative_numbers = true, value_name = "PX")]
+    #[arg(
+        long,
+        default_value_t = 0,
+        allow_negative_numbers = true,
+        value_name = "PX"
+    )]
     pub min_disp: i32,
-    /// Largest disparity searched, px (default: 256, capped below the picture width).
-    #[arg(long, value_name = "PX")]
+    /// Largest disparity searched, px (default: 256, at most half the picture width).
+    #[arg(long, value_name = "PX", allow_negative_numbers = true)]
     pub max_disp: Option<i32>,
     /// Rows searched above and below for slightly misaligned pairs, px.
     #[arg(long, default_value_t = 4, value_name = "PX")]
@@ -111,7 +140,9 @@ impl MatchArgs {
         o.matching.cost = self.cost;
         o.matching.window = self.window;
         o.matching.min_disp = self.min_disp;
-        o.matching.max_disp = self.max_disp.unwrap_or_else(|| 256.min(width as i32 / 2));
+        o.matching.max_disp = self
+            .max_disp
+            .unwrap_or_else(|| stereodist::default_max_disp(width));
         o.matching.vertical_tolerance = self.vertical_tolerance;
         o.matching.refine = !self.no_refine;
         o
@@ -125,7 +156,7 @@ pub struct MeasureArgs {
     /// Right picture (PNG or JPEG), same size as the left.
     pub right: PathBuf,
     /// A point in the left picture, px: X,Y (pixel centres at integers). May repeat.
-    #[arg(long = "at", value_name = "X,Y", value_parser = parse_point)]
+    #[arg(long = "at", value_name = "X,Y", value_parser = parse_point, allow_hyphen_values = true)]
     pub at: Vec<(f64, f64)>,
     /// CSV of points: `x,y[,label]` per line; a header line and # comments are allowed.
     #[arg(long, value_name = "FILE")]
@@ -143,42 +174,84 @@ pub struct MeasureArgs {
 }
 
 pub fn parse_point(s: &str) -> Result<(f64, f64), String> {
-    let (a, b) = s.split_once(',').ok_or_else(|| format!("'{s}': expected X,Y in pixels, e.g. 1026,599"))?;
-    let x: f64 = a.trim().parse().map_err(|_| format!("'{s}': X is not a number"))?;
-    let y: f64 = b.trim().parse().map_err(|_| format!("'{s}': Y is not a number"))?;
+    let (a, b) = s
+        .split_once(',')
+        .ok_or_else(|| format!("'{s}': expected X,Y in pixels, e.g. 1026,599"))?;
+    let x: f64 = a
+        .trim()
+        .parse()
+        .map_err(|_| format!("'{s}': X is not a number"))?;
+    let y: f64 = b
+        .trim()
+        .parse()
+        .map_err(|_| format!("'{s}': Y is not a number"))?;
     if !(x.is_finite() && y.is_finite()) {
         return Err(format!("'{s}': not finite"));
     }
     Ok((x, y))
 }
 
+/// A point to measure and where it was given (`--at 3,4` or `file.csv:7`), for errors.
+pub struct PointArg {
+    pub x: f64,
+    pub y: f64,
+    pub label: Option<String>,
+    pub source: String,
+}
+
 /// Reads `x,y[,label]` lines; the first line may be a header.
-pub fn read_points(path: &Path) -> Result<Vec<(f64, f64, Option<String>)>> {
+pub fn read_points(path: &Path) -> Result<Vec<PointArg>> {
     let text = std::fs::read_to_string(path).with_context(|| format!("{}", path.display()))?;
     let mut out = Vec::new();
     let mut first = true;
     for (i, line) in text.lines().enumerate() {
-        let line = line.trim();
+        // A byte-order mark (spreadsheets write one) would hide the first number.
+        let line = line.trim_start_matches('\u{feff}').trim();
         if line.is_empty() || line.starts_with('#') {
             continue;
         }
         let is_first = std::mem::replace(&mut first, false);
         let fields: Vec<&str> = line.split(',').map(str::trim).collect();
-        let num = |k: usize| fields.get(k).and_then(|v| v.parse::<f64>().ok()).filter(|v| v.is_finite());
+        let num = |k: usize| {
+            fields
+                .get(k)
+                .and_then(|v| v.parse::<f64>().ok())
+                .filter(|v| v.is_finite())
+        };
         match (num(0), num(1)) {
             (Some(x), Some(y)) if fields.len() <= 3 => {
-                out.push((x, y, fields.get(2).filter(|l| !l.is_empty()).map(|l| l.to_string())));
+                out.push(PointArg {
+                    x,
+                    y,
+                    label: fields
+                        .get(2)
+                        .filter(|l| !l.is_empty())
+                        .map(|l| l.to_string()),
+                    source: format!("{}:{}", path.display(), i + 1),
+                });
             }
             // A header: the first line, not starting with a number.
             (None, _) if is_first => {}
-            _ => bail!("{}:{}: expected x,y[,label] with x and y in pixels, found '{line}'", path.display(), i + 1),
+            _ => bail!(
+                "{}:{}: expected x,y[,label] with x and y in pixels, found '{line}'",
+                path.display(),
+                i + 1
+            ),
         }
     }
     Ok(out)
 }
 
 pub fn run(a: MeasureArgs) -> Result<()> {
-    let mut points: Vec<(f64, f64, Option<String>)> = a.at.iter().map(|&(x, y)| (x, y, None)).collect();
+    let mut points: Vec<PointArg> =
+        a.at.iter()
+            .map(|&(x, y)| PointArg {
+                x,
+                y,
+                label: None,
+                source: format!("--at {x},{y}"),
+            })
+            .collect();
     if let Some(p) = &a.points {
         points.extend(read_points(p)?);
     }
@@ -193,14 +266,21 @@ pub fn run(a: MeasureArgs) -> Result<()> {
     let rig = a.camera.spec().build(w, h, Some(&pair.left_bytes))?;
     let opts = a.matching.options(w);
     let mut results: Vec<Measurement> = Vec::with_capacity(points.len());
-    for (x, y, label) in points {
-        let mut m = measure_point(&pair.left, &pair.right, &rig, LeftPx::new(x, y), &opts)?;
-        m.label = label;
+    for p in points {
+        let mut m = measure_point(&pair.left, &pair.right, &rig, LeftPx::new(p.x, p.y), &opts)
+            .with_context(|| p.source.clone())?;
+        m.label = p.label;
         results.push(m);
     }
-    let between = if a.between { between(&results[0], &results[1], &rig) } else { None };
+    let between = if a.between {
+        between(&results[0], &results[1], &rig)
+    } else {
+        None
+    };
     if a.between && between.is_none() {
-        eprintln!("warning: --between: one of the two points has no distance, so no size can be given");
+        eprintln!(
+            "warning: --between: one of the two points has no distance, so no size can be given"
+        );
     }
     print_measurements(a.format, &rig, &results, between)
 }

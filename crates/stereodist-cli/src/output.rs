@@ -15,12 +15,20 @@ fn opt(v: Option<f64>, digits: usize) -> String {
     v.map_or_else(|| "-".to_string(), |v| format!("{v:.digits$}"))
 }
 
-pub fn print_measurements(format: Format, rig: &Rig, ms: &[Measurement], between: Option<Between>) -> Result<()> {
+pub fn print_measurements(
+    format: Format,
+    rig: &Rig,
+    ms: &[Measurement],
+    between: Option<Between>,
+) -> Result<()> {
     let stdout = std::io::stdout();
     let mut out = stdout.lock();
     match format {
         Format::Json => {
-            let mut values: Vec<serde_json::Value> = ms.iter().map(serde_json::to_value).collect::<Result<_, _>>()?;
+            let mut values: Vec<serde_json::Value> = ms
+                .iter()
+                .map(serde_json::to_value)
+                .collect::<Result<_, _>>()?;
             if let Some(b) = between {
                 values.push(serde_json::to_value(b)?);
             }
@@ -57,7 +65,11 @@ pub fn print_measurements(format: Format, rig: &Rig, ms: &[Measurement], between
                 writeln!(out, "{}", fields.join(","))?;
             }
             if let Some(b) = between {
-                writeln!(out, "# between_m,{},between_sigma_m,{}", b.between_m, b.between_sigma_m)?;
+                writeln!(
+                    out,
+                    "# between_m,{},between_sigma_m,{}",
+                    b.between_m, b.between_sigma_m
+                )?;
             }
         }
         Format::Table => {
@@ -76,7 +88,15 @@ pub fn print_measurements(format: Format, rig: &Rig, ms: &[Measurement], between
             writeln!(
                 out,
                 "{:<10} {:>8} {:>8}  {:<13} {:>16}  {:>20}  {:>9} {:>5} {:>6}",
-                "label", "x_px", "y_px", "status", "disparity_px", "distance_m", "range_m", "conf", "window"
+                "label",
+                "x_px",
+                "y_px",
+                "status",
+                "disparity_px",
+                "distance_m",
+                "range_m",
+                "conf",
+                "window"
             )?;
             for m in ms {
                 let disp = match (m.disparity_px, m.disparity_sigma_px) {
@@ -101,14 +121,25 @@ pub fn print_measurements(format: Format, rig: &Rig, ms: &[Measurement], between
                     m.window
                 )?;
                 if m.vertical_offset_px != 0.0 {
-                    writeln!(out, "{:<10} vertical offset found: {:+} px (right picture lower)", "", m.vertical_offset_px)?;
+                    let dy = m.vertical_offset_px;
+                    let way = if dy > 0.0 { "lower" } else { "higher" };
+                    writeln!(
+                        out,
+                        "{:<10} vertical offset found: {dy:+} px (right picture {} px {way})",
+                        "",
+                        dy.abs()
+                    )?;
                 }
                 if m.status != stereodist::Status::Ok {
                     writeln!(out, "{:<10} {}", "", m.status.explain())?;
                 }
             }
             if let Some(b) = between {
-                writeln!(out, "between the two points: {:.3} ± {:.3} m", b.between_m, b.between_sigma_m)?;
+                writeln!(
+                    out,
+                    "between the two points: {:.3} ± {:.3} m",
+                    b.between_m, b.between_sigma_m
+                )?;
             }
         }
     }

@@ -118,7 +118,7 @@ pub fn paper_scene() -> DemoScene {
         let height = DEMO_CAMERA_HEIGHT_M + top;
         let hill = Noise {
             feature_m: 0.8,
-            octaves: 6,
+            octaves: 5,
             roughness: 0.75,
             mean: 115.0,
             contrast: 28.0,
@@ -133,7 +133,7 @@ pub fn paper_scene() -> DemoScene {
     }
     let ground = Noise {
         feature_m: 0.03,
-        octaves: 7,
+        octaves: 6,
         roughness: 0.75,
         mean: 95.0,
         contrast: 25.0,

@@ -5,7 +5,9 @@
 mod calib;
 mod camera;
 mod demo;
+mod dense;
 mod error;
+mod eval;
 mod exif;
 mod experiment;
 mod fsutil;
@@ -28,7 +30,11 @@ pub use crate::demo::{
     DEMO_BASELINES_M, DEMO_BOARD_H_M, DEMO_BOARD_W_M, DEMO_CAMERA_HEIGHT_M, DEMO_DISTANCES_M,
     DEMO_HEIGHT, DEMO_HFOV_DEG, DEMO_WIDTH,
 };
+pub use crate::dense::{
+    compute_disparity, DenseCost, DenseMethod, DenseOptions, DisparityMap, Paths, MAX_DISPARITIES,
+};
 pub use crate::error::{Error, Result};
+pub use crate::eval::{eval_options, evaluate, fill_background, score, MethodReport, Score};
 pub use crate::exif::{focal_from_exif, ExifFocal};
 pub use crate::experiment::{
     default_max_disp, experiment_options, measure_markers, worst_error, MarkerReading, WorstError,

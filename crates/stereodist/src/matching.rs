@@ -236,6 +236,7 @@ fn check_range(min_disp: i32, max_disp: i32, width: usize) -> Result<()> {
 /// Loops run over the candidates innermost so that they vectorise (a dot product
 /// per candidate would be a floating-point reduction, which the compiler keeps scalar).
 #[allow(clippy::too_many_arguments)]
+#[multiversion::multiversion(targets("x86_64+avx2+fma+popcnt", "x86_64+sse4.2+popcnt"))]
 fn strip_costs(
     cost: Cost,
     a: &GrayImage,
@@ -305,6 +306,7 @@ fn strip_costs(
 /// `b` is taken relative to the mean of `a`: ZNCC ignores a constant offset, and the
 /// smaller magnitudes keep the `f32` sums of squares from cancelling.
 #[allow(clippy::too_many_arguments)]
+#[multiversion::multiversion(targets("x86_64+avx2+fma", "x86_64+sse4.2"))]
 fn zncc_costs(
     a: &GrayImage,
     xa: usize,
@@ -343,31 +345,30 @@ fn zncc_costs(
         *v -= mean as f32;
         norm_a += (k * *v * *v) as f64;
     }
-    let mut sb = vec![0.0f32; n];
-    let mut sbb = vec![0.0f32; n];
-    let mut brow = vec![0.0f32; span];
-    let mut brow2 = vec![0.0f32; span];
+    // The strip, relative to the patch mean, with its squares; padded so that every
+    // block of LANES candidates can be read as a whole.
+    let stride = span + LANES;
+    let mut strip = vec![0.0f32; w * stride];
+    let mut strip2 = vec![0.0f32; w * stride];
     for r in 0..w {
-        for ((o, o2), &v) in brow
-            .iter_mut()
-            .zip(brow2.iter_mut())
-            .zip(&b.row(yb + r - h)[xb0 - h..xb0 - h + span])
-        {
-            *o = v - mean as f32;
-            *o2 = *o * *o;
-        }
-        for c in 0..w {
-            let k = ws[r * w + c];
-            let ka = k * patch[r * w + c];
-            let bs = &brow[c..c + n];
-            let bs2 = &brow2[c..c + n];
-            for i in 0..n {
-                out[i] += ka * bs[i];
-                sb[i] += k * bs[i];
-                sbb[i] += k * bs2[i];
-            }
+        let src = &b.row(yb + r - h)[xb0 - h..xb0 - h + span];
+        for (i, &v) in src.iter().enumerate() {
+            let t = v - mean as f32;
+            strip[r * stride + i] = t;
+            strip2[r * stride + i] = t * t;
         }
     }
+    let mut sb = vec![0.0f32; n];
+    let mut sbb = vec![0.0f32; n];
+    let acc = Accumulate {
+        strip: &strip,
+        strip2: &strip2,
+        stride,
+        w,
+        ws,
+        patch: &patch,
+    };
+    acc.run(out, &mut sb, &mut sbb);
     for i in 0..n {
         let (s, s2) = (sb[i] as f64, sbb[i] as f64);
         let var_b = (s2 - s * s / total).max(0.0);
@@ -378,6 +379,110 @@ fn zncc_costs(
             0.0
         };
         out[i] = (1.0 - rho.clamp(-1.0, 1.0)) as f32;
+    }
+}
+
+/// Candidates per block of the ZNCC accumulation.
+const LANES: usize = 16;
+
+/// The weighted sums behind ZNCC for every candidate `k`: `Σ w·a'·b`, `Σ w·b`, `Σ w·b²`
+/// over the window, `b` read from the padded strip at column `k + c`.
+struct Accumulate<'a> {
+    strip: &'a [f32],
+    strip2: &'a [f32],
+    stride: usize,
+    w: usize,
+    ws: &'a [f32],
+    patch: &'a [f32],
+}
+
+impl Accumulate<'_> {
+    fn run(&self, out: &mut [f32], sb: &mut [f32], sbb: &mut [f32]) {
+        #[cfg(target_arch = "x86_64")]
+        if is_x86_feature_detected!("avx2") && is_x86_feature_detected!("fma") {
+            // SAFETY: the CPU has the features the function is compiled for.
+            unsafe { self.run_avx2(out, sb, sbb) };
+            return;
+        }
+        self.run_portable(out, sb, sbb);
+    }
+
+    fn run_portable(&self, out: &mut [f32], sb: &mut [f32], sbb: &mut [f32]) {
+        let (n, w, stride) = (out.len(), self.w, self.stride);
+        for k0 in (0..n).step_by(LANES) {
+            let mut acc = [0.0f32; LANES];
+            let mut s1 = [0.0f32; LANES];
+            let mut s2 = [0.0f32; LANES];
+            for r in 0..w {
+                let row = &self.strip[r * stride..(r + 1) * stride];
+                let row2 = &self.strip2[r * stride..(r + 1) * stride];
+                for c in 0..w {
+                    let k = self.ws[r * w + c];
+                    let ka = k * self.patch[r * w + c];
+                    let bs: &[f32; LANES] = row[k0 + c..k0 + c + LANES].try_into().expect("padded");
+                    let bs2: &[f32; LANES] =
+                        row2[k0 + c..k0 + c + LANES].try_into().expect("padded");
+                    for j in 0..LANES {
+                        acc[j] += ka * bs[j];
+                        s1[j] += k * bs[j];
+                        s2[j] += k * bs2[j];
+                    }
+                }
+            }
+            let m = LANES.min(n - k0);
+            out[k0..k0 + m].copy_from_slice(&acc[..m]);
+            sb[k0..k0 + m].copy_from_slice(&s1[..m]);
+            sbb[k0..k0 + m].copy_from_slice(&s2[..m]);
+        }
+    }
+
+    /// The same sums with 2 × 8 candidates in six AVX registers: the compiler left to
+    /// itself spills the accumulators to the stack, which costs several times more.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,fma")]
+    unsafe fn run_avx2(&self, out: &mut [f32], sb: &mut [f32], sbb: &mut [f32]) {
+        use std::arch::x86_64::*;
+        let (n, w, stride) = (out.len(), self.w, self.stride);
+        for k0 in (0..n).step_by(LANES) {
+            let mut a0 = _mm256_setzero_ps();
+            let mut a1 = _mm256_setzero_ps();
+            let mut p0 = _mm256_setzero_ps();
+            let mut p1 = _mm256_setzero_ps();
+            let mut q0 = _mm256_setzero_ps();
+            let mut q1 = _mm256_setzero_ps();
+            for r in 0..w {
+                let row = &self.strip[r * stride..(r + 1) * stride];
+                let row2 = &self.strip2[r * stride..(r + 1) * stride];
+                for c in 0..w {
+                    let base = k0 + c;
+                    // In bounds: the strip is padded by LANES past every block start.
+                    assert!(base + LANES <= row.len());
+                    let k = _mm256_set1_ps(self.ws[r * w + c]);
+                    let ka = _mm256_set1_ps(self.ws[r * w + c] * self.patch[r * w + c]);
+                    let b0 = _mm256_loadu_ps(row.as_ptr().add(base));
+                    let b1 = _mm256_loadu_ps(row.as_ptr().add(base + 8));
+                    let c0 = _mm256_loadu_ps(row2.as_ptr().add(base));
+                    let c1 = _mm256_loadu_ps(row2.as_ptr().add(base + 8));
+                    a0 = _mm256_fmadd_ps(ka, b0, a0);
+                    a1 = _mm256_fmadd_ps(ka, b1, a1);
+                    p0 = _mm256_fmadd_ps(k, b0, p0);
+                    p1 = _mm256_fmadd_ps(k, b1, p1);
+                    q0 = _mm256_fmadd_ps(k, c0, q0);
+                    q1 = _mm256_fmadd_ps(k, c1, q1);
+                }
+            }
+            let mut buf = [0.0f32; LANES];
+            let m = LANES.min(n - k0);
+            for (src, dst) in [
+                ((a0, a1), &mut *out),
+                ((p0, p1), &mut *sb),
+                ((q0, q1), &mut *sbb),
+            ] {
+                _mm256_storeu_ps(buf.as_mut_ptr(), src.0);
+                _mm256_storeu_ps(buf.as_mut_ptr().add(8), src.1);
+                dst[k0..k0 + m].copy_from_slice(&buf[..m]);
+            }
+        }
     }
 }
 
@@ -962,7 +1067,7 @@ fn fit_shift(
     let mut theta = [d0, 1.0, 0.0];
     let total: f64 = weights.iter().map(|&k| k as f64).sum();
     let mut last = None;
-    for _ in 0..10 {
+    for _ in 0..6 {
         let [d, g, o] = theta;
         let xs = x as f64 - d;
         if xs - hi < 1.0 || xs + hi > width - 3.0 {
@@ -1014,7 +1119,7 @@ fn fit_shift(
         if !theta.iter().all(|t| t.is_finite()) || theta[1] <= 0.0 {
             return None;
         }
-        if step[0].abs() < 1e-4 {
+        if step[0].abs() < 2e-3 {
             break;
         }
     }

@@ -687,13 +687,13 @@ fn prepare_surface(i: usize, s: &Surface) -> Result<PreparedSurface> {
         ));
     }
     let lu = norm(s.u_axis);
-    if !(lu > 0.0) {
+    if lu.is_nan() || lu <= 0.0 || lu.is_infinite() {
         return Err(Error::invalid(what, "the u axis is the zero vector"));
     }
     let u = scale(s.u_axis, 1.0 / lu);
     let v_perp = sub(s.v_axis, scale(u, dot(s.v_axis, u)));
     let lv = norm(v_perp);
-    if !(lv > 1e-12 * norm(s.v_axis).max(1e-300)) || !(lv > 0.0) {
+    if lv.is_nan() || lv <= 1e-12 * norm(s.v_axis) || lv.is_infinite() {
         return Err(Error::invalid(
             what,
             "the v axis is zero or parallel to the u axis",
@@ -940,6 +940,14 @@ fn floor_split(x: f64) -> (i32, f32) {
     (t as i32, (x - t as f64) as f32)
 }
 
+/// [`floor_split`] for `f32`.
+#[inline(always)]
+fn floor_split_f32(x: f32) -> (i32, f32) {
+    let t = x as i32;
+    let t = if (t as f32) > x { t - 1 } else { t };
+    (t, x - t as f32)
+}
+
 /// How much of a detail with `wavelength_px` on screen survives: 0 at or below
 /// [`FADE_ZERO_PX`], 1 at or above [`FADE_FULL_PX`], smooth between.
 #[inline]
@@ -965,27 +973,155 @@ impl PreparedNoise {
         self.mean + self.contrast * sum
     }
 
-    /// The sum of [`PreparedNoise::eval`] over the rays of one pixel, octave by octave
-    /// so that rays falling in the same lattice cell share its gradients.
-    fn eval_sum(&self, rays: &[Sample]) -> f32 {
+    /// The sum of [`PreparedNoise::eval`] over the rays of one pixel (at most
+    /// [`MAX_RAYS`]), octave by octave: the rays' lattice positions are offsets from the
+    /// first ray's, and when all rays fall in one lattice cell (the common case for all
+    /// but the finest octaves) they share its gradients in one vectorisable loop.
+    fn eval_sum(&self, rays: &[Sample], scratch: &mut Scratch) -> f32 {
+        let k = rays.len().min(MAX_RAYS);
+        let rays = &rays[..k];
+        // Lanes are processed four at a time with explicit per-lane sums (float sums
+        // in a fixed order, so the compiler may vectorise); lanes past `k` are padding
+        // with weight 0.
+        let kk = k.div_ceil(LANES) * LANES;
+        let (s0, t0) = (rays[0].s, rays[0].t);
+        let Scratch {
+            ds,
+            dt,
+            fx,
+            fy,
+            cx,
+            cy,
+            wt,
+        } = scratch;
+        let (mut lo, mut hi) = (f64::INFINITY, 0.0f64);
+        for (i, r) in rays.iter().enumerate() {
+            ds[i] = (r.s - s0) as f32;
+            dt[i] = (r.t - t0) as f32;
+            lo = lo.min(r.inv_footprint);
+            hi = hi.max(r.inv_footprint);
+        }
+        for i in k..kk {
+            ds[i] = 0.0;
+            dt[i] = 0.0;
+            wt[i] = 0.0;
+        }
         let mut sum = 0.0f32;
         for o in &self.octaves {
-            let mut cell = (i32::MIN, i32::MIN);
-            let mut grads = [(0.0f32, 0.0f32); 4];
-            for r in rays {
-                let w = fade_weight(o.spacing_m * r.inv_footprint);
-                if w > 0.0 {
-                    let (ix, fx) = floor_split(o.r00 * r.s + o.r01 * r.t + o.off_x);
-                    let (iy, fy) = floor_split(o.r10 * r.s + o.r11 * r.t + o.off_y);
-                    if (ix, iy) != cell {
-                        cell = (ix, iy);
-                        grads = cell_gradients(ix, iy, o.seed);
+            if o.spacing_m * hi <= FADE_ZERO_PX {
+                continue; // too fine for every ray of the pixel
+            }
+            // Full weight for every ray (the common case) needs no per-ray fade.
+            let all_full = o.spacing_m * lo >= FADE_FULL_PX;
+            for (w, r) in wt.iter_mut().zip(rays) {
+                *w = if all_full {
+                    1.0
+                } else {
+                    fade_weight(o.spacing_m * r.inv_footprint)
+                };
+            }
+            let (ix0, fx0) = floor_split(o.r00 * s0 + o.r01 * t0 + o.off_x);
+            let (iy0, fy0) = floor_split(o.r10 * s0 + o.r11 * t0 + o.off_y);
+            let (a00, a01, a10, a11) = (o.r00 as f32, o.r01 as f32, o.r10 as f32, o.r11 as f32);
+            let mut outside = 0u32;
+            for i in 0..kk {
+                fx[i] = fx0 + a00 * ds[i] + a01 * dt[i];
+                fy[i] = fy0 + a10 * ds[i] + a11 * dt[i];
+                outside |= u32::from(!(fx[i] >= 0.0 && fx[i] < 1.0 && fy[i] >= 0.0 && fy[i] < 1.0));
+            }
+            let mut acc = [0.0f32; LANES];
+            if outside == 0 {
+                // All rays in one lattice cell: one set of gradients for all.
+                let g = cell_gradients(ix0, iy0, o.seed);
+                for c in (0..kk).step_by(LANES) {
+                    for (l, a) in acc.iter_mut().enumerate() {
+                        *a += wt[c + l] * interpolate_cell(&g, fx[c + l], fy[c + l]);
                     }
-                    sum += w * o.amplitude * interpolate_cell(&grads, fx, fy);
+                }
+            } else {
+                // The rays straddle cells: hash the few lattice points they need once.
+                let (mut x_lo, mut x_hi, mut y_lo, mut y_hi) =
+                    (i32::MAX, i32::MIN, i32::MAX, i32::MIN);
+                for i in 0..kk {
+                    let (c, u) = floor_split_f32(fx[i]);
+                    (cx[i], fx[i]) = (c, u);
+                    let (c, u) = floor_split_f32(fy[i]);
+                    (cy[i], fy[i]) = (c, u);
+                    x_lo = x_lo.min(cx[i]);
+                    x_hi = x_hi.max(cx[i]);
+                    y_lo = y_lo.min(cy[i]);
+                    y_hi = y_hi.max(cy[i]);
+                }
+                let (nx, ny) = (x_hi as i64 - x_lo as i64 + 2, y_hi as i64 - y_lo as i64 + 2);
+                let mut grid = [(0.0f32, 0.0f32); 16];
+                let small = nx * ny <= 16;
+                if small {
+                    for j in 0..ny as i32 {
+                        for i in 0..nx as i32 {
+                            let h = hash2(
+                                ix0.wrapping_add(x_lo + i),
+                                iy0.wrapping_add(y_lo + j),
+                                o.seed,
+                            );
+                            grid[(j as i64 * nx + i as i64) as usize] =
+                                GRADIENTS[(h & 15) as usize];
+                        }
+                    }
+                }
+                let nx = nx as usize;
+                for c in (0..kk).step_by(LANES) {
+                    for (l, a) in acc.iter_mut().enumerate() {
+                        let i = c + l;
+                        let g = if small {
+                            let base = (cy[i] - y_lo) as usize * nx + (cx[i] - x_lo) as usize;
+                            [
+                                grid[base],
+                                grid[base + 1],
+                                grid[base + nx],
+                                grid[base + nx + 1],
+                            ]
+                        } else {
+                            cell_gradients(ix0.wrapping_add(cx[i]), iy0.wrapping_add(cy[i]), o.seed)
+                        };
+                        *a += wt[i] * interpolate_cell(&g, fx[i], fy[i]);
+                    }
                 }
             }
+            sum += o.amplitude * ((acc[0] + acc[1]) + (acc[2] + acc[3]));
         }
-        rays.len() as f32 * self.mean + self.contrast * sum * std::f32::consts::SQRT_2
+        k as f32 * self.mean + self.contrast * sum * std::f32::consts::SQRT_2
+    }
+}
+
+/// The most rays one pixel's batch holds: 8×8, the largest supersampling.
+const MAX_RAYS: usize = 64;
+
+/// Rays evaluated side by side in [`PreparedNoise::eval_sum`].
+const LANES: usize = 4;
+
+/// Work space of [`PreparedNoise::eval_sum`], allocated once per row rather than per
+/// pixel.
+struct Scratch {
+    wt: [f32; MAX_RAYS],
+    ds: [f32; MAX_RAYS],
+    dt: [f32; MAX_RAYS],
+    fx: [f32; MAX_RAYS],
+    fy: [f32; MAX_RAYS],
+    cx: [i32; MAX_RAYS],
+    cy: [i32; MAX_RAYS],
+}
+
+impl Scratch {
+    fn new() -> Self {
+        Scratch {
+            wt: [0.0; MAX_RAYS],
+            ds: [0.0; MAX_RAYS],
+            dt: [0.0; MAX_RAYS],
+            fx: [0.0; MAX_RAYS],
+            fy: [0.0; MAX_RAYS],
+            cx: [0; MAX_RAYS],
+            cy: [0; MAX_RAYS],
+        }
     }
 }
 
@@ -1000,10 +1136,10 @@ struct Sample {
 
 impl PreparedTexture {
     /// The sum of the grey levels of one pixel's rays, all on this surface.
-    fn shade_sum(&self, rays: &[Sample], half: Option<(f64, f64)>) -> f32 {
+    fn shade_sum(&self, rays: &[Sample], half: Option<(f64, f64)>, scratch: &mut Scratch) -> f32 {
         match self {
             PreparedTexture::Flat(g) => g * rays.len() as f32,
-            PreparedTexture::Noise(n) => n.eval_sum(rays),
+            PreparedTexture::Noise(n) => n.eval_sum(rays, scratch),
             PreparedTexture::MarkerBoard { frame_m, panel, .. }
                 if half.map_or(true, |(hu, hv)| {
                     rays.iter().all(|r| {
@@ -1012,7 +1148,7 @@ impl PreparedTexture {
                 }) =>
             {
                 // Wholly inside the panel: batch it.
-                panel.eval_sum(rays)
+                panel.eval_sum(rays, scratch)
             }
             _ => rays
                 .iter()
@@ -1108,12 +1244,18 @@ struct Facing {
     /// `[a_min, a_max, b_min, b_max]`, when the whole rectangle is in front of the
     /// camera; rays outside it cannot hit.
     bbox: Option<[f64; 4]>,
+    /// The surface's own geometry, copied here so a hit test reads one record.
+    n: Vec3,
+    u: Vec3,
+    v: Vec3,
+    half: Option<(f64, f64)>,
 }
 
 struct Camera<'a> {
     scene: &'a Prepared,
     facing: Vec<Facing>,
     f: f64,
+    inv_f: f64,
     cx: f64,
     cy: f64,
     k1: f64,
@@ -1142,7 +1284,7 @@ impl<'a> Camera<'a> {
                             p[1] + su * s.u[1] + sv * s.v[1],
                             p[2] + su * s.u[2] + sv * s.v[2],
                         ];
-                        if !(q[2] > 1e-9) {
+                        if q[2].is_nan() || q[2] <= 1e-9 {
                             return None;
                         }
                         let (a, b) = (q[0] / q[2], q[1] / q[2]);
@@ -1163,6 +1305,10 @@ impl<'a> Camera<'a> {
                     ou: dot(oc, s.u),
                     ov: dot(oc, s.v),
                     bbox,
+                    n: s.n,
+                    u: s.u,
+                    v: s.v,
+                    half: s.half,
                 }
             })
             .collect();
@@ -1171,6 +1317,7 @@ impl<'a> Camera<'a> {
             scene,
             facing,
             f: opts.focal_px,
+            inv_f: 1.0 / opts.focal_px,
             cx,
             cy,
             k1: opts.barrel_k1,
@@ -1182,8 +1329,8 @@ impl<'a> Camera<'a> {
     /// magnification of the distortion there (≥ the pixel's stretch in any direction).
     #[inline]
     fn ray(&self, x: f64, y: f64) -> (f64, f64, f64) {
-        let a0 = (x - self.cx) / self.f;
-        let b0 = (y - self.y_offset - self.cy) / self.f;
+        let a0 = (x - self.cx) * self.inv_f;
+        let b0 = (y - self.y_offset - self.cy) * self.inv_f;
         if self.k1 == 0.0 {
             return (a0, b0, 1.0);
         }
@@ -1232,40 +1379,39 @@ impl<'a> Camera<'a> {
     fn hit_among(&self, candidates: impl IntoIterator<Item = u32>, a: f64, b: f64) -> (u32, f64) {
         let mut best = (NO_SURFACE, f64::INFINITY);
         for i in candidates {
-            let (s, fc) = (&self.scene.surfaces[i as usize], &self.facing[i as usize]);
+            let fc = &self.facing[i as usize];
             if let Some(bb) = fc.bbox {
                 if a < bb[0] || a > bb[1] || b < bb[2] || b > bb[3] {
                     continue;
                 }
             }
-            let nd = s.n[0] * a + s.n[1] * b + s.n[2];
-            let z = fc.k / nd;
-            if !(z > 1e-9 && z < best.1) {
+            // Depth z = k / (n·d); the tests are multiplied through by |n·d| so that
+            // only an accepted hit costs a division.
+            let nd = fc.n[0] * a + fc.n[1] * b + fc.n[2];
+            let (k, dd) = if nd < 0.0 { (-fc.k, -nd) } else { (fc.k, nd) };
+            if !(dd > 0.0 && k > 1e-9 * dd && k < best.1 * dd) {
                 continue;
             }
-            if let Some((hu, hv)) = s.half {
-                let su = fc.ou + z * (s.u[0] * a + s.u[1] * b + s.u[2]);
-                let sv = fc.ov + z * (s.v[0] * a + s.v[1] * b + s.v[2]);
-                if su.abs() > hu || sv.abs() > hv {
+            if let Some((hu, hv)) = fc.half {
+                let su = fc.ou * dd + k * (fc.u[0] * a + fc.u[1] * b + fc.u[2]);
+                let sv = fc.ov * dd + k * (fc.v[0] * a + fc.v[1] * b + fc.v[2]);
+                if su.abs() > hu * dd || sv.abs() > hv * dd {
                     continue;
                 }
             }
-            best = (i, z);
+            best = (i, k / dd);
         }
         best
     }
 
-    /// The grey level seen at picture position `(x, y)`.
+    /// The sum of the grey levels of rays that all see surface `id` (or nothing).
     #[inline]
-    fn trace(&self, candidates: &[u32], x: f64, y: f64) -> f32 {
-        let (a, b, mag) = self.ray(x, y);
-        let (id, z) = self.hit_among(candidates.iter().copied(), a, b);
+    fn shade_run(&self, id: u32, rays: &[Sample], scratch: &mut Scratch) -> f32 {
         if id == NO_SURFACE {
-            return self.scene.background;
+            return self.scene.background * rays.len() as f32;
         }
-        let r = self.sample(id, a, b, z, mag);
         let s = &self.scene.surfaces[id as usize];
-        s.texture.shade(r.s, r.t, s.half, r.footprint_m)
+        s.texture.shade_sum(rays, s.half, scratch)
     }
 
     /// Texture coordinates and footprint of the hit at depth `z` on surface `id`
@@ -1281,12 +1427,12 @@ impl<'a> Camera<'a> {
         } else {
             // d(hit)/d(pixel) along x and y: (z/f)·(e − d·n_e/(n·d)); the larger of
             // the two is the footprint (conservative against aliasing).
-            let nd = s.n[0] * a + s.n[1] * b + s.n[2];
-            let qx = s.n[0] / nd;
-            let qy = s.n[1] / nd;
+            let inv_nd = 1.0 / (s.n[0] * a + s.n[1] * b + s.n[2]);
+            let qx = s.n[0] * inv_nd;
+            let qy = s.n[1] * inv_nd;
             let ex = (1.0 - a * qx).powi(2) + (b * qx).powi(2) + qx * qx;
             let ey = (a * qy).powi(2) + (1.0 - b * qy).powi(2) + qy * qy;
-            z / self.f * ex.max(ey).sqrt() * mag
+            z * self.inv_f * ex.max(ey).sqrt() * mag
         };
         Sample {
             s: su,
@@ -1297,16 +1443,19 @@ impl<'a> Camera<'a> {
     }
 }
 
-/// Sensor noise for pixel `index` of noise stream `stream`: a standard normal number,
-/// a pure function of its arguments so threads cannot change it.
-fn gaussian(seed: u64, stream: u64, index: u64) -> f64 {
+/// Sensor noise for the pixel pair `index` of noise stream `stream`: two independent
+/// standard normal numbers (both halves of a Box–Muller draw), a pure function of its
+/// arguments so threads cannot change it.
+fn gaussian_pair(seed: u64, stream: u64, index: u64) -> (f64, f64) {
     let h = mix64(
         seed.wrapping_mul(0x9E37_79B9_7F4A_7C15)
             ^ mix64(stream.wrapping_add(1).wrapping_mul(0xD1B5_4A32_D192_ED03) ^ index),
     );
     let u1 = ((h >> 32) as f64 + 0.5) / 4_294_967_296.0;
     let u2 = (h & 0xffff_ffff) as f64 / 4_294_967_296.0;
-    (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos()
+    let r = (-2.0 * u1.ln()).sqrt();
+    let (sn, cs) = (std::f64::consts::TAU * u2).sin_cos();
+    (r * cs, r * sn)
 }
 
 fn render_camera(scene: &Prepared, opts: &RenderOptions, shot: &Shot) -> GrayImage {
@@ -1330,35 +1479,68 @@ fn render_camera(scene: &Prepared, opts: &RenderOptions, shot: &Shot) -> GrayIma
     data.par_chunks_mut(w).enumerate().for_each(|(y, row)| {
         let yf = y as f64;
         let cands = cam.row_candidates(yf, w);
-        let hit_at = |x: f64, y: f64| {
+        let corner = |x: f64, y: f64| {
             let (a, b, _) = cam.ray(x, y);
-            cam.hit_among(cands.iter().copied(), a, b).0
+            (cam.hit_among(cands.iter().copied(), a, b).0, a, b)
         };
         // Surfaces at the pixel corners: an edge that crosses a pixel separates some
         // of its corners, even when it slips between the n×n rays.
-        let (top, bottom): (Vec<u32>, Vec<u32>) = if n > 1 {
+        let (top, bottom): (Vec<_>, Vec<_>) = if n > 1 {
             (0..=w)
                 .map(|xc| {
                     let xcf = xc as f64 - 0.5;
-                    (hit_at(xcf, yf - 0.5), hit_at(xcf, yf + 0.5))
+                    (corner(xcf, yf - 0.5), corner(xcf, yf + 0.5))
                 })
                 .unzip()
         } else {
             (Vec::new(), Vec::new())
         };
-        let mut rays = [(0.0f64, 0.0f64, 0.0f64, 0.0f64); 64];
-        let mut samples = [Sample::default(); 64];
+        let mut rays = [(0.0f64, 0.0f64, 0.0f64, 0.0f64); MAX_RAYS];
+        let mut samples = [Sample::default(); MAX_RAYS];
+        let mut scratch = Scratch::new();
+        let mut near = Vec::with_capacity(cands.len());
         for (x, out) in row.iter_mut().enumerate() {
             let xf = x as f64;
-            let first = if n > 1 { top[x] } else { NO_SURFACE };
+            // The surfaces this pixel's rays can hit: those whose box meets the box of
+            // its corner rays (padded for the distortion's curvature inside a pixel).
+            let pixel_cands: &[u32] = if n > 1 {
+                let c = [top[x], top[x + 1], bottom[x], bottom[x + 1]];
+                let (mut a_lo, mut a_hi, mut b_lo, mut b_hi) = (
+                    f64::INFINITY,
+                    f64::NEG_INFINITY,
+                    f64::INFINITY,
+                    f64::NEG_INFINITY,
+                );
+                for &(_, a, b) in &c {
+                    a_lo = a_lo.min(a);
+                    a_hi = a_hi.max(a);
+                    b_lo = b_lo.min(b);
+                    b_hi = b_hi.max(b);
+                }
+                let pad = 1e-9 * (1.0 + a_lo.abs().max(a_hi.abs()).max(b_lo.abs()).max(b_hi.abs()))
+                    + cam.k1.abs() / (cam.f * cam.f);
+                near.clear();
+                near.extend(cands.iter().copied().filter(|&i| {
+                    cam.facing[i as usize].bbox.map_or(true, |bb| {
+                        bb[1] >= a_lo - pad
+                            && bb[0] <= a_hi + pad
+                            && bb[3] >= b_lo - pad
+                            && bb[2] <= b_hi + pad
+                    })
+                }));
+                &near
+            } else {
+                &cands
+            };
+            let first = if n > 1 { top[x].0 } else { NO_SURFACE };
             let mut id0 = first;
-            let mut mixed =
-                n > 1 && (top[x + 1] != first || bottom[x] != first || bottom[x + 1] != first);
+            let mut mixed = n > 1
+                && (top[x + 1].0 != first || bottom[x].0 != first || bottom[x + 1].0 != first);
             let mut k = 0;
             for &oy in &offsets {
                 for &ox in &offsets {
                     let (a, b, mag) = cam.ray(xf + ox, yf + oy);
-                    let (id, z) = cam.hit_among(cands.iter().copied(), a, b);
+                    let (id, z) = cam.hit_among(pixel_cands.iter().copied(), a, b);
                     if k == 0 && n == 1 {
                         id0 = id;
                     }
@@ -1368,25 +1550,50 @@ fn render_camera(scene: &Prepared, opts: &RenderOptions, shot: &Shot) -> GrayIma
                 }
             }
             let value = if mixed && m > n {
-                fine.iter()
-                    .map(|&(ox, oy)| cam.trace(&cands, xf + ox, yf + oy))
-                    .sum::<f32>()
-                    / (m * m) as f32
+                // Runs of rays on one surface are shaded together, as below.
+                let mut total = 0.0f32;
+                let mut run = 0;
+                let mut run_id = NO_SURFACE;
+                for &(ox, oy) in &fine {
+                    let (a, b, mag) = cam.ray(xf + ox, yf + oy);
+                    let (id, z) = cam.hit_among(pixel_cands.iter().copied(), a, b);
+                    if run > 0 && (id != run_id || run == MAX_RAYS) {
+                        total += cam.shade_run(run_id, &samples[..run], &mut scratch);
+                        run = 0;
+                    }
+                    run_id = id;
+                    samples[run] = if id == NO_SURFACE {
+                        Sample::default()
+                    } else {
+                        cam.sample(id, a, b, z, mag)
+                    };
+                    run += 1;
+                }
+                total += cam.shade_run(run_id, &samples[..run], &mut scratch);
+                total / (m * m) as f32
             } else if id0 == NO_SURFACE {
                 scene.background
             } else {
                 for (smp, &(a, b, mag, z)) in samples.iter_mut().zip(&rays[..k]) {
                     *smp = cam.sample(id0, a, b, z, mag);
                 }
-                let surf = &scene.surfaces[id0 as usize];
-                surf.texture.shade_sum(&samples[..k], surf.half) / k as f32
+                cam.shade_run(id0, &samples[..k], &mut scratch) / k as f32
             };
-            let mut g = value * shot.gain + shot.bias;
-            if opts.noise_sigma > 0.0 {
-                g += (opts.noise_sigma * gaussian(opts.seed, shot.stream, (y * w + x) as u64))
-                    as f32;
+            *out = value * shot.gain + shot.bias;
+        }
+        if opts.noise_sigma > 0.0 {
+            // Pixels (2j, 2j + 1) of a row share one Box–Muller draw.
+            let first_pair = (y * w.div_ceil(2)) as u64;
+            for (j, pair) in row.chunks_mut(2).enumerate() {
+                let (g0, g1) = gaussian_pair(opts.seed, shot.stream, first_pair + j as u64);
+                pair[0] += (opts.noise_sigma * g0) as f32;
+                if let Some(p) = pair.get_mut(1) {
+                    *p += (opts.noise_sigma * g1) as f32;
+                }
             }
-            *out = g.clamp(0.0, 255.0);
+        }
+        for g in row.iter_mut() {
+            *g = g.clamp(0.0, 255.0);
         }
     });
     GrayImage::from_vec(w, h, data).expect("the buffer has w·h values")
@@ -1599,11 +1806,23 @@ mod tests {
     #[test]
     fn sensor_noise_is_standard_normal() {
         let n = 200_000;
-        let v: Vec<f64> = (0..n).map(|i| gaussian(42, 1, i)).collect();
+        let v: Vec<f64> = (0..n / 2)
+            .flat_map(|i| {
+                let (a, b) = gaussian_pair(42, 1, i);
+                [a, b]
+            })
+            .collect();
         let mean = v.iter().sum::<f64>() / n as f64;
         let var = v.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / n as f64;
         assert!(mean.abs() < 0.01, "{mean}");
         assert!((var - 1.0).abs() < 0.02, "{var}");
-        assert_ne!(gaussian(42, 0, 5), gaussian(42, 1, 5));
+        assert_ne!(gaussian_pair(42, 0, 5), gaussian_pair(42, 1, 5));
+        // The two halves of a pair are uncorrelated.
+        let c = (0..n / 2)
+            .map(|i| gaussian_pair(7, 0, i))
+            .map(|(a, b)| a * b)
+            .sum::<f64>()
+            / (n / 2) as f64;
+        assert!(c.abs() < 0.02, "{c}");
     }
 }

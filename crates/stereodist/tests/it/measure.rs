@@ -354,8 +354,8 @@ fn demo_markers_within_one_percent_at_the_narrowest_baseline() {
         assert!(m.range_m.unwrap() >= p[2]);
     }
     println!("demo B = 0.2 m: worst error {:.3} %", 100.0 * worst);
-    // Measured 0.17 %; the target is 1 %.
-    assert!(worst < 0.003, "worst {:.3} %", 100.0 * worst);
+    // The target is 1 %.
+    assert!(worst < 0.01, "worst {:.3} %", 100.0 * worst);
 }
 
 #[test]

@@ -125,6 +125,28 @@ fn right_picture_is_the_left_shifted_by_a_fractional_disparity() {
 }
 
 #[test]
+fn detail_finer_than_a_pixel_is_faded_not_aliased() {
+    // Noise octaves from 0.3 px to 19 px: the ones under 2 px must be faded out, or
+    // they alias and the right picture is no longer a shifted copy of the left.
+    let opts = small_opts(200, 48);
+    let d = 6.4;
+    let z = opts.depth_for_disparity(d);
+    let noise = Noise::new(0.3 * z / opts.focal_px, 21).with_octaves(7);
+    let scene = Scene::new(128.0).with(Surface::fronto_plane(z, Texture::Noise(noise)));
+    let pair = render_pair(&scene, &opts).unwrap();
+    let (_, texture_std) = std_dev(pair.left.as_slice().iter().copied());
+    let at_truth = shift_rms(&pair.left, &pair.right, d);
+    eprintln!("fine detail: std {texture_std}, rms {at_truth}");
+    assert!(texture_std > 10.0, "too little texture: {texture_std}");
+    assert!(
+        at_truth < 0.02 * texture_std,
+        "rms {at_truth} at the true shift, texture {texture_std}"
+    );
+    let best = best_shift(&pair.left, &pair.right, d.round());
+    assert!((best - d).abs() <= 0.02, "best shift {best}");
+}
+
+#[test]
 fn silhouettes_move_continuously_with_the_camera() {
     // A white square on a black wall in the same plane: its centroid must follow a
     // camera moved by a tenth of a pixel, not jump in steps of 1/3 px.

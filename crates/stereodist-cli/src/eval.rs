@@ -1,0 +1,176 @@
+//! `stereodist eval`: dense disparity scored against ground truth, printed exactly as
+//! `bench/peer_opencv.py dense` prints OpenCV's, so the two read side by side.
+
+use anyhow::{Context, Result};
+use clap::{Args, ValueEnum};
+use serde::Serialize;
+use std::fmt::Write as _;
+use stereodist::{eval_options, evaluate, load_case, Case, DenseCost, DenseMethod, Paths};
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum MethodArg {
+    Sgm,
+    Bm,
+    Both,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum CostArg {
+    Census,
+    Bt,
+}
+
+#[derive(Args, Debug)]
+pub struct EvalArgs {
+    /// A scene folder of ../shared/data (Middlebury 2014, 2005-2006, 2003 or 2001
+    /// layout), or KITTI:ROOT:FRAME, e.g. KITTI:../shared/data/kitti/2015/training:000000_10.
+    #[arg(required = true, value_name = "CASE")]
+    pub cases: Vec<String>,
+    /// Which method(s) to run.
+    #[arg(long, default_value = "both")]
+    pub method: MethodArg,
+    /// Timed runs per method (the median is printed), after one untimed warm-up.
+    #[arg(long, default_value_t = 5, value_parser = clap::value_parser!(u32).range(1..))]
+    pub runs: u32,
+    /// Print one JSON array instead of `name: value` lines.
+    #[arg(long)]
+    pub json: bool,
+    /// Disparities searched, 0 ..= N−1 (default: the case's own range, as the peer).
+    #[arg(long, value_name = "N", value_parser = clap::value_parser!(u32).range(2..))]
+    pub ndisp: Option<u32>,
+    /// Worker threads (default: one per core).
+    #[arg(long, value_name = "N", value_parser = clap::value_parser!(u32).range(1..))]
+    pub threads: Option<u32>,
+    /// Matching cost.
+    #[arg(long, default_value = "census")]
+    pub cost: CostArg,
+    /// SGM paths: 8, or 4 (faster).
+    #[arg(long, default_value_t = 8, value_parser = parse_paths)]
+    pub paths: u32,
+    /// SGM penalty of a ±1 px step (default: the library's).
+    #[arg(long)]
+    pub p1: Option<u16>,
+    /// SGM penalty of a larger jump (default: the library's).
+    #[arg(long)]
+    pub p2: Option<u16>,
+    /// BM window side, px, odd (default: the library's).
+    #[arg(long)]
+    pub block: Option<usize>,
+}
+
+fn parse_paths(s: &str) -> Result<u32, String> {
+    match s {
+        "4" => Ok(4),
+        "8" => Ok(8),
+        _ => Err(format!("expected 4 or 8, found {s}")),
+    }
+}
+
+#[derive(Serialize)]
+struct CaseReport {
+    case: String,
+    width: usize,
+    height: usize,
+    ndisp: usize,
+    threads: usize,
+    mask: &'static str,
+    metrics: serde_json::Map<String, serde_json::Value>,
+}
+
+pub fn run(a: EvalArgs) -> Result<()> {
+    let mut pool = rayon::ThreadPoolBuilder::new();
+    if let Some(n) = a.threads {
+        pool = pool.num_threads(n as usize);
+    }
+    let pool = pool.build().context("cannot start the worker threads")?;
+    pool.install(|| run_in_pool(&a))
+}
+
+fn run_in_pool(a: &EvalArgs) -> Result<()> {
+    let methods: &[DenseMethod] = match a.method {
+        MethodArg::Sgm => &[DenseMethod::Sgm],
+        MethodArg::Bm => &[DenseMethod::Bm],
+        MethodArg::Both => &[DenseMethod::Bm, DenseMethod::Sgm],
+    };
+    let mut reports = Vec::new();
+    for spec in &a.cases {
+        let case = load_case(spec).with_context(|| format!("case {spec}"))?;
+        let report = eval_case(&case, methods, a).with_context(|| format!("case {spec}"))?;
+        if a.json {
+            reports.push(report);
+        } else {
+            print!("{}", text(&report));
+        }
+    }
+    if a.json {
+        println!("{}", serde_json::to_string_pretty(&reports)?);
+    }
+    Ok(())
+}
+
+fn eval_case(case: &Case, methods: &[DenseMethod], a: &EvalArgs) -> Result<CaseReport> {
+    let ndisp = a.ndisp.map(|n| n as usize);
+    let mut metrics = serde_json::Map::new();
+    let mut nd = case.ndisp;
+    for &m in methods {
+        let mut opts = eval_options(case, m, ndisp);
+        nd = opts.num_disparities();
+        opts.cost = match a.cost {
+            CostArg::Census => DenseCost::Census,
+            CostArg::Bt => DenseCost::BirchfieldTomasi,
+        };
+        opts.paths = if a.paths == 4 {
+            Paths::Four
+        } else {
+            Paths::Eight
+        };
+        if let Some(p) = a.p1 {
+            opts.p1 = p;
+        }
+        if let Some(p) = a.p2 {
+            opts.p2 = p;
+        }
+        if let Some(b) = a.block {
+            opts.block = b;
+        }
+        let r = evaluate(case, &opts, a.runs as usize)?;
+        for (k, v) in r.metrics() {
+            metrics.insert(k, serde_json::json!(v));
+        }
+    }
+    Ok(CaseReport {
+        case: case.name.clone(),
+        width: case.width,
+        height: case.height,
+        ndisp: nd,
+        threads: rayon::current_num_threads(),
+        mask: if case.mask.is_some() {
+            "non-occluded"
+        } else {
+            "all known"
+        },
+        metrics,
+    })
+}
+
+/// The peer's layout: a `case:` line, then `METHOD.METRIC: value`, times with one
+/// decimal and everything else with two (`nan` as Python prints it).
+fn text(r: &CaseReport) -> String {
+    let mut s = String::new();
+    let _ = writeln!(
+        s,
+        "case: {}  size: {}x{}  ndisp: {}  threads: {}  mask: {}",
+        r.case, r.width, r.height, r.ndisp, r.threads, r.mask
+    );
+    for (k, v) in &r.metrics {
+        let v = v.as_f64().unwrap_or(f64::NAN);
+        let decimals = if k.ends_with(".time_ms_median") { 1 } else { 2 };
+        let value = if v.is_nan() {
+            "nan".to_string()
+        } else {
+            format!("{v:.decimals$}")
+        };
+        let _ = writeln!(s, "{k}: {value}");
+    }
+    s
+}

@@ -1,0 +1,905 @@
+//! The `stereodist` command end to end: the demo, `measure` on the pictures the demo
+//! writes, every output format, and bad input — each refused with a one-line
+//! `error: ...` that names what is wrong, never a panic.
+//!
+//! The demo renders once (B = 0.2 m only) and its pictures are shared by the measure
+//! tests; the bad-input tests use small pictures made here, so they need no render.
+
+use serde_json::Value;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::OnceLock;
+use std::time::{Duration, SystemTime};
+use stereodist::{demo_focal_px, paper_scene, Marker, DEMO_BOARD_W_M, DEMO_HEIGHT, DEMO_WIDTH};
+
+// ---------------------------------------------------------------------------
+// Helpers
+// ---------------------------------------------------------------------------
+
+fn root() -> PathBuf {
+    std::env::temp_dir().join("stereodist-cli-tests")
+}
+
+/// A fresh folder under the system's temp dir, removed when dropped.
+struct TempDir(PathBuf);
+
+impl TempDir {
+    fn new(name: &str) -> Self {
+        static COUNTER: AtomicUsize = AtomicUsize::new(0);
+        let n = COUNTER.fetch_add(1, Ordering::Relaxed);
+        let dir = root().join(format!("{name}-{}-{n}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        std::fs::create_dir_all(&dir).unwrap();
+        TempDir(dir)
+    }
+    fn path(&self, file: &str) -> PathBuf {
+        self.0.join(file)
+    }
+}
+
+impl Drop for TempDir {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_dir_all(&self.0);
+    }
+}
+
+fn stereodist(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_stereodist"))
+        .args(args)
+        .output()
+        .expect("the binary runs")
+}
+
+fn text(b: &[u8]) -> String {
+    String::from_utf8_lossy(b).into_owned()
+}
+
+/// Runs and expects success; returns stdout.
+fn ok(args: &[&str]) -> String {
+    let out = stereodist(args);
+    let (stdout, stderr) = (text(&out.stdout), text(&out.stderr));
+    assert!(out.status.success(), "{args:?} failed: {stderr}");
+    assert!(!stderr.contains("panicked"), "{stderr}");
+    stdout
+}
+
+/// Runs and expects failure with a one-line `error: ...` containing every `needle`
+/// (case-insensitive); returns that line.
+fn fails(args: &[&str], needles: &[&str]) -> String {
+    let out = stereodist(args);
+    let stderr = text(&out.stderr);
+    assert!(
+        !out.status.success(),
+        "{args:?} succeeded: {}",
+        text(&out.stdout)
+    );
+    assert!(!stderr.contains("panicked"), "{args:?} panicked: {stderr}");
+    assert!(
+        out.stdout.is_empty(),
+        "{args:?} printed results: {}",
+        text(&out.stdout)
+    );
+    let first = stderr.lines().next().unwrap_or_default().to_string();
+    assert!(first.starts_with("error: "), "{args:?}: {stderr}");
+    // Our own errors are exactly one line; clap's usage errors add "For more
+    // information, try '--help'." after a blank line, which is fine.
+    let rest: Vec<&str> = stderr
+        .lines()
+        .skip(1)
+        .filter(|l| !l.trim().is_empty())
+        .collect();
+    assert!(
+        rest.is_empty() || rest.iter().any(|l| l.contains("--help")),
+        "{args:?}: more than one line: {stderr}"
+    );
+    for n in needles {
+        assert!(
+            first.to_lowercase().contains(&n.to_lowercase()),
+            "{args:?}: '{n}' not in: {first}"
+        );
+    }
+    first
+}
+
+fn json(s: &str) -> Value {
+    serde_json::from_str(s).unwrap_or_else(|e| panic!("not JSON ({e}): {s}"))
+}
+
+fn path_str(p: &Path) -> &str {
+    p.to_str().expect("temp paths are UTF-8")
+}
+
+/// The demo at B = 0.2 m, run once for all tests: its output and its folder.
+struct Demo {
+    out: Output,
+    dir: PathBuf,
+}
+
+impl Demo {
+    fn left(&self) -> String {
+        self.dir.join("B0.20m_left.png").display().to_string()
+    }
+    fn right(&self) -> String {
+        self.dir.join("B0.20m_right.png").display().to_string()
+    }
+}
+
+fn demo() -> &'static Demo {
+    static DEMO: OnceLock<Demo> = OnceLock::new();
+    DEMO.get_or_init(|| {
+        // The folder outlives the tests (statics are never dropped): clear away the
+        // ones that earlier runs left, if they are more than an hour old.
+        if let Ok(entries) = std::fs::read_dir(root()) {
+            let hour_ago = SystemTime::now() - Duration::from_secs(3600);
+            for e in entries.flatten() {
+                let old = e
+                    .metadata()
+                    .and_then(|m| m.modified())
+                    .is_ok_and(|t| t < hour_ago);
+                if e.file_name().to_string_lossy().starts_with("demo-") && old {
+                    let _ = std::fs::remove_dir_all(e.path());
+                }
+            }
+        }
+        let dir = root().join(format!("demo-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        let out = stereodist(&["demo", "--baseline", "0.2m", "--out", path_str(&dir)]);
+        Demo { out, dir }
+    })
+}
+
+fn markers() -> Vec<Marker> {
+    paper_scene().markers
+}
+
+/// `--at X,Y` for every marker.
+fn at_markers(ms: &[Marker]) -> Vec<String> {
+    ms.iter()
+        .flat_map(|m| {
+            [
+                "--at".to_string(),
+                format!("{},{}", m.left_px.0, m.left_px.1),
+            ]
+        })
+        .collect()
+}
+
+const CAMERA: [&str; 4] = ["--baseline", "0.2m", "--hfov", "50deg"];
+
+fn measure_demo(extra: &[&str]) -> String {
+    let d = demo();
+    let (l, r) = (d.left(), d.right());
+    let mut args = vec!["measure", l.as_str(), r.as_str()];
+    args.extend(CAMERA);
+    args.extend(extra);
+    ok(&args)
+}
+
+fn within_pct(got: f64, want: f64, pct: f64) -> bool {
+    (got - want).abs() <= want.abs() * pct / 100.0
+}
+
+/// A textured grey picture, `w`×`h`, shifted left by `shift` px (a right view).
+fn textured(w: u32, h: u32, shift: u32) -> image::GrayImage {
+    image::GrayImage::from_fn(w, h, |x, y| {
+        let x = x + shift;
+        let v = (x.wrapping_mul(2654435761) ^ y.wrapping_mul(40503)).wrapping_mul(2246822519) >> 24;
+        image::Luma([v as u8])
+    })
+}
+
+/// A small valid pair (no EXIF): `left.png`, `right.png` in `dir`.
+fn small_pair(dir: &TempDir) -> (String, String) {
+    let (l, r) = (dir.path("left.png"), dir.path("right.png"));
+    textured(96, 64, 0).save(&l).unwrap();
+    textured(96, 64, 5).save(&r).unwrap();
+    (l.display().to_string(), r.display().to_string())
+}
+
+fn small_measure(dir: &TempDir, extra: &[&str]) -> Vec<String> {
+    let (l, r) = small_pair(dir);
+    let mut args = vec!["measure".to_string(), l, r];
+    args.extend(extra.iter().map(|s| s.to_string()));
+    args
+}
+
+fn refs(v: &[String]) -> Vec<&str> {
+    v.iter().map(String::as_str).collect()
+}
+
+// ---------------------------------------------------------------------------
+// The demo
+// ---------------------------------------------------------------------------
+
+#[test]
+fn demo_prints_every_marker_and_the_summary() {
+    let d = demo();
+    let (stdout, stderr) = (text(&d.out.stdout), text(&d.out.stderr));
+    assert!(d.out.status.success(), "{stderr}");
+    assert!(!stderr.contains("panicked"), "{stderr}");
+    assert!(
+        stderr.contains("rendering"),
+        "no progress on stderr: {stderr}"
+    );
+    assert!(stdout.contains("B = 0.2 m"), "{stdout}");
+    assert!(
+        !stdout.contains("B = 0.3 m"),
+        "--baseline did not restrict: {stdout}"
+    );
+    for m in markers() {
+        let row = stdout
+            .lines()
+            .find(|l| l.split_whitespace().next() == Some(format!("{:.1}", m.distance_m).as_str()))
+            .unwrap_or_else(|| panic!("no row for {}: {stdout}", m.label));
+        // true distance, paper reading ± error, its %, default reading ± σ, its %, status
+        let cols: Vec<&str> = row.split_whitespace().collect();
+        assert!(cols.len() >= 10, "{row}");
+        let default: f64 = cols[5].parse().unwrap();
+        assert!(within_pct(default, m.distance_m, 1.0), "{row}");
+        assert_eq!(cols[9], "ok", "{row}");
+    }
+    for s in [
+        "paper",
+        "default",
+        "worst |error|",
+        "at B = 0.2 m",
+        "target",
+    ] {
+        assert!(stdout.contains(s), "no '{s}' in the summary: {stdout}");
+    }
+    assert!(
+        stdout.contains("stereodist measure"),
+        "no example command: {stdout}"
+    );
+    for f in [
+        "B0.20m_left.png",
+        "B0.20m_right.png",
+        "README.txt",
+        "markers.csv",
+    ] {
+        assert!(d.dir.join(f).is_file(), "{f} not written");
+    }
+    assert!(!d.dir.join("B0.30m_left.png").exists());
+    let readme = std::fs::read_to_string(d.dir.join("README.txt")).unwrap();
+    for s in [
+        "focal length",
+        "1715.6",
+        "50 deg",
+        "baseline 0.2 m",
+        "stereodist measure B0.20m_left.png B0.20m_right.png",
+    ] {
+        assert!(readme.contains(s), "README.txt lacks '{s}': {readme}");
+    }
+    let pictures: Vec<_> = std::fs::read_dir(&d.dir)
+        .unwrap()
+        .flatten()
+        .map(|e| e.file_name())
+        .collect();
+    assert!(
+        !pictures
+            .iter()
+            .any(|n| n.to_string_lossy().contains(".tmp")),
+        "{pictures:?}"
+    );
+}
+
+#[test]
+fn demo_json_has_every_reading_and_the_summary() {
+    let dir = TempDir::new("demo-json");
+    let out = path_str(&dir.0).to_string();
+    let v = json(&ok(&[
+        "demo",
+        "--baseline",
+        "20cm",
+        "--format",
+        "json",
+        "--out",
+        &out,
+    ]));
+    assert_eq!(v["camera"]["width"], DEMO_WIDTH);
+    assert_eq!(v["camera"]["height"], DEMO_HEIGHT);
+    let readings = v["readings"].as_array().unwrap();
+    assert_eq!(readings.len(), markers().len());
+    for (r, m) in readings.iter().zip(markers()) {
+        assert_eq!(r["label"], m.label.as_str());
+        assert_eq!(r["true_distance_m"], m.distance_m);
+        assert_eq!(r["baseline_m"], 0.2);
+        assert_eq!(r["paper"]["method"], "paper");
+        assert!(
+            r["default"]["distance_m"].is_f64() && r["default_error_pct"].is_f64(),
+            "{r}"
+        );
+        assert!(r["default_error_pct"].as_f64().unwrap().abs() < 1.0, "{r}");
+    }
+    let s = &v["summary"];
+    assert!(s["paper"]["all"]["max_abs_error_pct"].is_f64(), "{s}");
+    assert_eq!(s["default"]["at_0_2_m"]["count"], 6);
+    assert_eq!(s["target_met"], true);
+    assert!(dir.path("B0.20m_left.png").is_file());
+}
+
+#[test]
+fn demo_refuses_bad_baselines() {
+    let dir = TempDir::new("demo-bad");
+    let out = path_str(&dir.0).to_string();
+    fails(
+        &["demo", "--baseline", "0m", "--out", &out],
+        &["--baseline", "> 0"],
+    );
+    fails(
+        &["demo", "--baseline", "-0.2m", "--out", &out],
+        &["--baseline", "> 0"],
+    );
+    fails(
+        &["demo", "--baseline", "0.2", "--out", &out],
+        &["--baseline", "unit"],
+    );
+}
+
+// ---------------------------------------------------------------------------
+// measure on the demo's pictures
+// ---------------------------------------------------------------------------
+
+const JSON_FIELDS: [&str; 17] = [
+    "x",
+    "y",
+    "label",
+    "status",
+    "x_right",
+    "y_right",
+    "vertical_offset_px",
+    "disparity_px",
+    "disparity_sigma_px",
+    "distance_m",
+    "uncertainty_m",
+    "range_m",
+    "point_m",
+    "confidence",
+    "window",
+    "method",
+    "camera_source",
+];
+
+#[test]
+fn measure_json_has_the_whole_contract_and_the_right_distances() {
+    let ms = markers();
+    let at = at_markers(&ms);
+    let mut extra = refs(&at);
+    extra.extend(["--format", "json"]);
+    let v = json(&measure_demo(&extra));
+    let rows = v.as_array().unwrap();
+    assert_eq!(rows.len(), ms.len());
+    for (r, m) in rows.iter().zip(&ms) {
+        for f in JSON_FIELDS {
+            assert!(r.get(f).is_some(), "field {f} missing: {r}");
+        }
+        assert_eq!(r["x"], m.left_px.0);
+        assert_eq!(r["y"], m.left_px.1);
+        assert_eq!(r["label"], Value::Null);
+        assert_eq!(r["status"], "ok", "{r}");
+        assert_eq!(r["method"], "window/zncc");
+        assert!(
+            r["camera_source"].as_str().unwrap().contains("--hfov"),
+            "{r}"
+        );
+        let d = r["distance_m"].as_f64().unwrap();
+        assert!(within_pct(d, m.distance_m, 1.0), "{}: {d} m", m.label);
+        let p: Vec<f64> = r["point_m"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|c| c.as_f64().unwrap())
+            .collect();
+        assert_eq!(p.len(), 3);
+        assert_eq!(p[2], d, "Z is the distance");
+        let range = r["range_m"].as_f64().unwrap();
+        assert!((range - (p[0] * p[0] + p[1] * p[1] + p[2] * p[2]).sqrt()).abs() < 1e-9);
+        let disparity = r["disparity_px"].as_f64().unwrap();
+        let xr = r["x_right"].as_f64().unwrap();
+        assert!((m.left_px.0 - xr - disparity).abs() < 1e-9);
+        assert!(r["disparity_sigma_px"].as_f64().unwrap() > 0.0);
+        assert!(r["uncertainty_m"].as_f64().unwrap() > 0.0);
+        let c = r["confidence"].as_f64().unwrap();
+        assert!((0.0..=1.0).contains(&c));
+        assert!(r["window"].as_u64().unwrap() % 2 == 1);
+        assert!(r["y_right"].is_f64() && r["vertical_offset_px"].is_f64());
+    }
+}
+
+#[test]
+fn measure_table_and_csv() {
+    let m = &markers()[1];
+    let at = format!("{},{}", m.left_px.0, m.left_px.1);
+    let table = measure_demo(&["--at", &at]);
+    assert!(table.contains("camera: focal 1715.6 px"), "{table}");
+    assert!(table.contains("baseline 0.2000 m"), "{table}");
+    let header = table
+        .lines()
+        .find(|l| l.starts_with("label"))
+        .expect("a header");
+    for c in [
+        "status",
+        "disparity_px",
+        "distance_m",
+        "range_m",
+        "conf",
+        "window",
+    ] {
+        assert!(header.contains(c), "{header}");
+    }
+    let row = table.lines().find(|l| l.contains(" ok ")).expect("a row");
+    let cols: Vec<&str> = row.split_whitespace().collect();
+    let d: f64 = cols[7].parse().unwrap();
+    assert!(within_pct(d, m.distance_m, 1.0), "{row}");
+
+    let csv = measure_demo(&["--at", &at, "--at", "3,3", "--format", "csv"]);
+    let mut lines = csv.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    for f in JSON_FIELDS
+        .iter()
+        .filter(|&&f| f != "point_m")
+        .chain(&["X_m", "Y_m", "Z_m"])
+    {
+        assert!(header.contains(f), "csv column {f} missing: {header:?}");
+    }
+    let col = |name: &str| header.iter().position(|h| *h == name).unwrap();
+    let rows: Vec<Vec<&str>> = lines.map(|l| l.split(',').collect()).collect();
+    assert_eq!(rows.len(), 2);
+    assert!(rows.iter().all(|r| r.len() == header.len()), "{csv}");
+    let d: f64 = rows[0][col("distance_m")].parse().unwrap();
+    assert!(within_pct(d, m.distance_m, 1.0), "{csv}");
+    assert_eq!(rows[1][col("status")], "border");
+    assert_eq!(
+        rows[1][col("distance_m")],
+        "",
+        "no distance for a border point"
+    );
+}
+
+#[test]
+fn measure_points_file_with_header_comments_and_labels() {
+    let dir = TempDir::new("points");
+    let ms = markers();
+    let mut csv = String::from("x,y,label\n# the demo's boards\n\n");
+    for m in &ms {
+        csv.push_str(&format!(
+            "{}, {}, board at {}\n",
+            m.left_px.0, m.left_px.1, m.label
+        ));
+    }
+    let file = dir.path("points.csv");
+    std::fs::write(&file, csv).unwrap();
+    let v = json(&measure_demo(&[
+        "--points",
+        path_str(&file),
+        "--format",
+        "json",
+    ]));
+    let rows = v.as_array().unwrap();
+    assert_eq!(rows.len(), ms.len());
+    for (r, m) in rows.iter().zip(&ms) {
+        assert_eq!(r["label"], format!("board at {}", m.label));
+        assert!(
+            within_pct(r["distance_m"].as_f64().unwrap(), m.distance_m, 1.0),
+            "{r}"
+        );
+    }
+    // The demo's own markers.csv works as it is.
+    let own = demo().dir.join("markers.csv");
+    let v = json(&measure_demo(&[
+        "--points",
+        path_str(&own),
+        "--format",
+        "json",
+    ]));
+    assert_eq!(v.as_array().unwrap().len(), ms.len());
+    assert_eq!(v[0]["label"], ms[0].label.as_str());
+}
+
+/// Two points on the 10 m board's left and right edges (the first whole pixels inside
+/// it): the distance between them is the board's width.
+#[test]
+fn measure_between_two_edges_of_a_board_is_its_width() {
+    let m = &markers()[0];
+    let half_px = demo_focal_px() * m.width_m / 2.0 / m.distance_m;
+    let (x1, x2) = (
+        (m.left_px.0 - half_px).ceil(),
+        (m.left_px.0 + half_px).floor(),
+    );
+    let (a, b) = (
+        format!("{x1},{}", m.left_px.1),
+        format!("{x2},{}", m.left_px.1),
+    );
+    let v = json(&measure_demo(&[
+        "--at",
+        &a,
+        "--at",
+        &b,
+        "--between",
+        "--format",
+        "json",
+    ]));
+    let rows = v.as_array().unwrap();
+    assert_eq!(
+        rows.len(),
+        3,
+        "two points and the distance between them: {v}"
+    );
+    let between = rows[2]["between_m"].as_f64().unwrap();
+    let sigma = rows[2]["between_sigma_m"].as_f64().unwrap();
+    assert!(
+        within_pct(between, DEMO_BOARD_W_M, 5.0),
+        "between {between} m, board {DEMO_BOARD_W_M} m"
+    );
+    assert!(sigma > 0.0 && sigma < 0.1, "σ {sigma} m");
+    let table = measure_demo(&["--at", &a, "--at", &b, "--between"]);
+    assert!(table.contains("between the two points:"), "{table}");
+    // --between needs exactly two points.
+    let (l, r) = (demo().left(), demo().right());
+    let mut args = vec!["measure", l.as_str(), r.as_str(), "--at", &a, "--between"];
+    args.extend(CAMERA);
+    fails(&args, &["--between", "two points"]);
+}
+
+#[test]
+fn measure_with_the_papers_method() {
+    let ms = markers();
+    let at = at_markers(&ms);
+    let mut extra = refs(&at);
+    extra.extend(["--method", "paper", "--format", "json"]);
+    let v = json(&measure_demo(&extra));
+    let f = demo_focal_px();
+    for (r, m) in v.as_array().unwrap().iter().zip(&ms) {
+        assert_eq!(r["method"], "paper");
+        assert_eq!(r["window"], 21);
+        let d = r["disparity_px"].as_f64().unwrap();
+        assert_eq!(d, d.round(), "integer disparity: {r}");
+        let z = r["distance_m"].as_f64().unwrap();
+        // eq. (8): the one-pixel error D²/(f·B)
+        let one_px = r["uncertainty_m"].as_f64().unwrap();
+        assert!((one_px - z * z / (f * 0.2)).abs() < 1e-9 * one_px, "{r}");
+        assert!(
+            (z - m.distance_m).abs() <= one_px,
+            "{}: {z} ± {one_px} m",
+            m.label
+        );
+    }
+}
+
+// ---------------------------------------------------------------------------
+// Bad input
+// ---------------------------------------------------------------------------
+
+#[test]
+fn a_missing_file_is_named() {
+    let dir = TempDir::new("missing");
+    let (l, _) = small_pair(&dir);
+    let missing = dir.path("no-such-picture.png").display().to_string();
+    let line = fails(
+        &[
+            "measure",
+            &l,
+            &missing,
+            "--baseline",
+            "0.2m",
+            "--hfov",
+            "50deg",
+            "--at",
+            "40,30",
+        ],
+        &["no-such-picture.png"],
+    );
+    // The cause once, not repeated.
+    assert_eq!(line.matches("No such file").count(), 1, "{line}");
+    let csv = dir.path("no-such-points.csv").display().to_string();
+    fails(
+        &[
+            "measure",
+            &l,
+            &l,
+            "--baseline",
+            "0.2m",
+            "--hfov",
+            "50deg",
+            "--points",
+            &csv,
+        ],
+        &["no-such-points.csv"],
+    );
+}
+
+#[test]
+fn a_corrupt_picture_is_refused() {
+    let dir = TempDir::new("corrupt");
+    let (l, _) = small_pair(&dir);
+    // Random bytes (a fixed xorshift sequence) named .png.
+    let mut s = 0x2545_f491_4f6c_dd1du64;
+    let bytes: Vec<u8> = (0..4096)
+        .map(|_| {
+            s ^= s << 13;
+            s ^= s >> 7;
+            s ^= s << 17;
+            s as u8
+        })
+        .collect();
+    let bad = dir.path("noise.png");
+    std::fs::write(&bad, bytes).unwrap();
+    fails(
+        &[
+            "measure",
+            path_str(&bad),
+            &l,
+            "--baseline",
+            "0.2m",
+            "--hfov",
+            "50deg",
+            "--at",
+            "40,30",
+        ],
+        &["noise.png", "decode"],
+    );
+}
+
+#[test]
+fn a_truncated_png_is_refused() {
+    let dir = TempDir::new("trunc-png");
+    let (l, r) = small_pair(&dir);
+    let bytes = std::fs::read(&r).unwrap();
+    let cut = dir.path("cut.png");
+    std::fs::write(&cut, &bytes[..bytes.len() / 2]).unwrap();
+    fails(
+        &[
+            "measure",
+            &l,
+            path_str(&cut),
+            "--baseline",
+            "0.2m",
+            "--hfov",
+            "50deg",
+            "--at",
+            "40,30",
+        ],
+        &["cut.png", "decode"],
+    );
+}
+
+/// The image crate's JPEG decoder fills a truncated scan with grey instead of
+/// failing; the library must refuse the file all the same.
+#[test]
+fn a_truncated_jpeg_is_refused() {
+    let dir = TempDir::new("trunc-jpeg");
+    let (l, _) = small_pair(&dir);
+    let full = dir.path("full.jpg");
+    textured(96, 64, 0).save(&full).unwrap();
+    let bytes = std::fs::read(&full).unwrap();
+    assert_eq!(&bytes[..2], &[0xFF, 0xD8], "a JPEG");
+    // The whole file is fine ...
+    let pair = dir.path("left.jpg");
+    std::fs::write(&pair, &bytes).unwrap();
+    ok(&[
+        "measure",
+        path_str(&pair),
+        path_str(&full),
+        "--baseline",
+        "0.2m",
+        "--hfov",
+        "50deg",
+        "--at",
+        "40,30",
+    ]);
+    // ... half of it is not.
+    let cut = dir.path("cut.jpg");
+    std::fs::write(&cut, &bytes[..bytes.len() / 2]).unwrap();
+    fails(
+        &[
+            "measure",
+            &l,
+            path_str(&cut),
+            "--baseline",
+            "0.2m",
+            "--hfov",
+            "50deg",
+            "--at",
+            "40,30",
+        ],
+        &["cut.jpg"],
+    );
+}
+
+#[test]
+fn pictures_of_different_sizes_are_refused() {
+    let dir = TempDir::new("sizes");
+    let (l, _) = small_pair(&dir);
+    let other = dir.path("other.png");
+    textured(80, 64, 0).save(&other).unwrap();
+    fails(
+        &[
+            "measure",
+            &l,
+            path_str(&other),
+            "--baseline",
+            "0.2m",
+            "--hfov",
+            "50deg",
+            "--at",
+            "40,30",
+        ],
+        &["differ in size", "96x64", "80x64"],
+    );
+}
+
+#[test]
+fn a_point_outside_the_picture_is_an_error_naming_it() {
+    let dir = TempDir::new("outside");
+    let args = small_measure(
+        &dir,
+        &["--baseline", "0.2m", "--hfov", "50deg", "--at", "96,10"],
+    );
+    fails(&refs(&args), &["--at 96,10", "outside", "96x64"]);
+    let args = small_measure(
+        &dir,
+        &["--baseline", "0.2m", "--hfov", "50deg", "--at", "-5,10"],
+    );
+    fails(&refs(&args), &["outside"]);
+    let csv = dir.path("pts.csv");
+    std::fs::write(&csv, "x,y\n40,30\n500,30\n").unwrap();
+    let args = small_measure(
+        &dir,
+        &[
+            "--baseline",
+            "0.2m",
+            "--hfov",
+            "50deg",
+            "--points",
+            path_str(&csv),
+        ],
+    );
+    fails(&refs(&args), &["pts.csv:3", "outside"]);
+}
+
+#[test]
+fn a_point_near_the_edge_is_reported_as_border() {
+    let dir = TempDir::new("border");
+    let args = small_measure(
+        &dir,
+        &[
+            "--baseline",
+            "0.2m",
+            "--hfov",
+            "50deg",
+            "--at",
+            "2,30",
+            "--format",
+            "json",
+        ],
+    );
+    let v = json(&ok(&refs(&args)));
+    assert_eq!(v[0]["status"], "border", "{v}");
+    assert_eq!(v[0]["distance_m"], Value::Null);
+    let args = small_measure(
+        &dir,
+        &["--baseline", "0.2m", "--hfov", "50deg", "--at", "2,30"],
+    );
+    let table = ok(&refs(&args));
+    assert!(
+        table.contains("border") && table.contains("too near the picture's edge"),
+        "{table}"
+    );
+}
+
+#[test]
+fn bad_baselines_are_refused() {
+    let dir = TempDir::new("baseline");
+    for (b, needle) in [
+        ("0m", "> 0"),
+        ("-0.2m", "> 0"),
+        ("0.2", "unit"),
+        ("0.2 parsecs", "unit"),
+    ] {
+        let args = small_measure(&dir, &["--baseline", b, "--hfov", "50deg", "--at", "40,30"]);
+        fails(&refs(&args), &["baseline", needle]);
+    }
+    let args = small_measure(&dir, &["--hfov", "50deg", "--at", "40,30"]);
+    fails(&refs(&args), &["baseline", "--baseline"]);
+}
+
+#[test]
+fn bad_fields_of_view_are_refused() {
+    let dir = TempDir::new("hfov");
+    for (a, needle) in [
+        ("0deg", "(0°, 180°)"),
+        ("180deg", "(0°, 180°)"),
+        ("200deg", "(0°, 180°)"),
+        ("-50deg", "(0°, 180°)"),
+        ("50", "unit"),
+    ] {
+        let args = small_measure(&dir, &["--baseline", "0.2m", "--hfov", a, "--at", "40,30"]);
+        fails(&refs(&args), &[needle]);
+    }
+}
+
+#[test]
+fn no_focal_length_lists_the_options() {
+    let dir = TempDir::new("focal");
+    let args = small_measure(&dir, &["--baseline", "0.2m", "--at", "40,30"]);
+    fails(
+        &refs(&args),
+        &[
+            "focal length",
+            "exif",
+            "--hfov",
+            "--focal-px",
+            "--focal-mm",
+            "--sensor-width",
+            "--focal-35mm",
+            "--calib",
+        ],
+    );
+}
+
+#[test]
+fn a_csv_line_that_does_not_parse_is_named() {
+    let dir = TempDir::new("csv");
+    let csv = dir.path("pts.csv");
+    std::fs::write(&csv, "x,y,label\n40,30,fine\n\n41,thirty,bad\n").unwrap();
+    let args = small_measure(
+        &dir,
+        &[
+            "--baseline",
+            "0.2m",
+            "--hfov",
+            "50deg",
+            "--points",
+            path_str(&csv),
+        ],
+    );
+    fails(&refs(&args), &["pts.csv:4", "41,thirty,bad"]);
+}
+
+/// A PNG of 69 bytes whose header announces 20000×20000 pixels: refused from the header,
+/// before anything is allocated, naming the limit.
+#[test]
+fn an_oversized_picture_names_the_pixel_limit() {
+    fn chunk(png: &mut Vec<u8>, kind: &[u8; 4], data: &[u8]) {
+        png.extend_from_slice(&(data.len() as u32).to_be_bytes());
+        let mut crc = crc32fast::Hasher::new();
+        crc.update(kind);
+        crc.update(data);
+        png.extend_from_slice(kind);
+        png.extend_from_slice(data);
+        png.extend_from_slice(&crc.finalize().to_be_bytes());
+    }
+    let mut ihdr = Vec::new();
+    ihdr.extend_from_slice(&20_000u32.to_be_bytes());
+    ihdr.extend_from_slice(&20_000u32.to_be_bytes());
+    ihdr.extend_from_slice(&[8, 0, 0, 0, 0]); // 8-bit grey, deflate, no filter, no interlace
+    let mut png = b"\x89PNG\r\n\x1a\n".to_vec();
+    chunk(&mut png, b"IHDR", &ihdr);
+    // A few bytes of a zlib stream, enough for the decoder to read past the header.
+    chunk(
+        &mut png,
+        b"IDAT",
+        &[0x78, 0x9c, 0x63, 0x00, 0x00, 0x00, 0x01, 0x00, 0x01],
+    );
+    chunk(&mut png, b"IEND", &[]);
+    assert!(png.len() < 100);
+    let dir = TempDir::new("huge");
+    let huge = dir.path("huge.png");
+    std::fs::write(&huge, &png).unwrap();
+    let h = path_str(&huge);
+    fails(
+        &[
+            "measure",
+            h,
+            h,
+            "--baseline",
+            "0.2m",
+            "--hfov",
+            "50deg",
+            "--at",
+            "3,3",
+        ],
+        &["huge.png", "20000x20000", "200 MP"],
+    );
+}

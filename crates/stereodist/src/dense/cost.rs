@@ -1,0 +1,312 @@
+//! Per-pixel matching costs, one row of the `W × D` cost slice at a time.
+//!
+//! Rows are recomputed wherever they are needed rather than stored for the whole
+//! picture: a census cost is one XOR and one `count_ones`, cheaper than reading a
+//! stored byte back from main memory, and not storing them keeps SGM's memory to its
+//! one `u16` volume.
+
+use super::simd::{simd_fn, LANES};
+use super::DenseCost;
+use crate::image::GrayImage;
+use rayon::prelude::*;
+
+/// Highest cost of any kind: 62 census bits; Birchfield–Tomasi is truncated here too.
+pub(crate) const MAX_COST: u8 = 62;
+
+/// The cost given to a disparity whose match would fall outside the right picture: a
+/// little below that of unrelated patches (about half the census bits differ), so it
+/// neither attracts nor repels and the aggregation carries the neighbours' disparity
+/// into the left band that the right camera does not see.
+pub(crate) const OUTSIDE_COST: u8 = 24;
+
+/// Grey levels rounded to bytes: the datasets are 8-bit and census compares only order.
+pub(crate) fn to_u8(img: &GrayImage) -> Vec<u8> {
+    img.as_slice()
+        .iter()
+        .map(|&v| {
+            if v.is_nan() {
+                0
+            } else {
+                v.round().clamp(0.0, 255.0) as u8
+            }
+        })
+        .collect()
+}
+
+/// Census half-window: 9 wide, 7 high (62 bits plus the centre).
+const CR_X: usize = 4;
+const CR_Y: usize = 3;
+
+/// The 9×7 census transform: bit `k` is set when neighbour `k` is darker than the
+/// centre. Borders replicate the edge pixels.
+pub(crate) fn census(img: &[u8], w: usize, h: usize) -> Vec<u64> {
+    let pw = w + 2 * CR_X;
+    let ph = h + 2 * CR_Y;
+    let mut padded = vec![0u8; pw * ph];
+    for py in 0..ph {
+        let sy = py.saturating_sub(CR_Y).min(h - 1);
+        let src = &img[sy * w..(sy + 1) * w];
+        let dst = &mut padded[py * pw..(py + 1) * pw];
+        dst[..CR_X].fill(src[0]);
+        dst[CR_X..CR_X + w].copy_from_slice(src);
+        dst[CR_X + w..].fill(src[w - 1]);
+    }
+    let mut out = vec![0u64; w * h];
+    out.par_chunks_mut(w)
+        .enumerate()
+        .for_each(|(y, row)| census_row(&padded, pw, y, row));
+    out
+}
+
+simd_fn! {
+    /// Eight neighbours at a time are compared in byte lanes (32 per AVX2 register),
+    /// then each byte is widened once into its place in the `u64`.
+    fn census_row(padded: &[u8], pw: usize, y: usize, out: &mut [u64]) {
+        let w = out.len();
+        let centre = &padded[(y + CR_Y) * pw + CR_X..][..w];
+        out.fill(0);
+        let mut byte = vec![0u8; w];
+        let offsets = (0..=2 * CR_Y)
+            .flat_map(|dy| (0..=2 * CR_X).map(move |dx| (dy, dx)))
+            .filter(|&o| o != (CR_Y, CR_X));
+        let mut bit = 0;
+        let mut group = 0;
+        for (dy, dx) in offsets {
+            let nb = &padded[(y + dy) * pw + dx..][..w];
+            if bit == 0 {
+                byte.fill(0);
+            }
+            for ((b, &n), &c) in byte.iter_mut().zip(nb).zip(centre) {
+                *b |= ((n < c) as u8) << bit;
+            }
+            bit += 1;
+            if bit == 8 {
+                for (o, &b) in out.iter_mut().zip(&byte) {
+                    *o |= (b as u64) << (8 * group);
+                }
+                bit = 0;
+                group += 1;
+            }
+        }
+        if bit > 0 {
+            for (o, &b) in out.iter_mut().zip(&byte) {
+                *o |= (b as u64) << (8 * group);
+            }
+        }
+    }
+}
+
+/// Everything needed to produce cost rows of one pair for one disparity range.
+pub(crate) struct CostSource {
+    pub(crate) w: usize,
+    pub(crate) h: usize,
+    pub(crate) min_disp: i32,
+    pub(crate) nd: usize,
+    /// `nd` rounded up to whole SIMD chunks: the stride of a pixel in cost rows.
+    pub(crate) np: usize,
+    kind: Kind,
+}
+
+enum Kind {
+    /// Left census, and right census with each row reversed so that the right pixels
+    /// `x − d` for increasing `d` are contiguous and increasing.
+    Census { left: Vec<u64>, right_rev: Vec<u64> },
+    /// Grey level, and the min and max of the half-pixel interpolants around it, for
+    /// the left picture and the row-reversed right one.
+    Bt {
+        left: [Vec<u8>; 3],
+        right_rev: [Vec<u8>; 3],
+    },
+}
+
+impl CostSource {
+    pub(crate) fn new(
+        kind: DenseCost,
+        left: &[u8],
+        right: &[u8],
+        w: usize,
+        h: usize,
+        min_disp: i32,
+        nd: usize,
+    ) -> Self {
+        let reverse_rows = |v: &mut [u64]| v.chunks_mut(w).for_each(|r| r.reverse());
+        let kind = match kind {
+            DenseCost::Census => {
+                let (left, mut right_rev) =
+                    rayon::join(|| census(left, w, h), || census(right, w, h));
+                reverse_rows(&mut right_rev);
+                Kind::Census { left, right_rev }
+            }
+            DenseCost::BirchfieldTomasi => {
+                let mut r = bt_planes(right, w);
+                for plane in &mut r {
+                    plane.chunks_mut(w).for_each(|row| row.reverse());
+                }
+                Kind::Bt {
+                    left: bt_planes(left, w),
+                    right_rev: r,
+                }
+            }
+        };
+        CostSource {
+            w,
+            h,
+            min_disp,
+            nd,
+            np: nd.div_ceil(LANES) * LANES,
+            kind,
+        }
+    }
+
+    /// A cost row buffer whose padding lanes (`nd..np` of each pixel) hold `pad`.
+    pub(crate) fn new_row(&self, pad: u16) -> Vec<u16> {
+        let mut v = vec![0u16; self.w * self.np];
+        for px in v.chunks_exact_mut(self.np) {
+            px[self.nd..].fill(pad);
+        }
+        v
+    }
+
+    /// Costs of row `y`, `out[x·np + k]` for disparity `min_disp + k`, `k < nd`; the
+    /// padding lanes are left as they are.
+    pub(crate) fn row(&self, y: usize, out: &mut [u16]) {
+        let (w, nd, np) = (self.w, self.nd, self.np);
+        match &self.kind {
+            Kind::Census { left, right_rev } => census_cost_row(
+                &left[y * w..(y + 1) * w],
+                &right_rev[y * w..(y + 1) * w],
+                self.min_disp,
+                nd,
+                np,
+                out,
+            ),
+            Kind::Bt { left, right_rev } => {
+                let r = y * w..(y + 1) * w;
+                bt_cost_row(
+                    &left[0][r.clone()],
+                    &left[1][r.clone()],
+                    &left[2][r.clone()],
+                    &right_rev[0][r.clone()],
+                    &right_rev[1][r.clone()],
+                    &right_rev[2][r],
+                    self.min_disp,
+                    nd,
+                    np,
+                    out,
+                )
+            }
+        }
+    }
+}
+
+/// The disparity indices `k` whose right pixel `x − min_disp − k` lies in `0..w`.
+#[inline(always)]
+pub(crate) fn inside(x: usize, w: usize, min_disp: i32, nd: usize) -> (usize, usize) {
+    let base = x as i64 - min_disp as i64; // right pixel of k = 0
+    let lo = (base - w as i64 + 1).clamp(0, nd as i64) as usize;
+    let hi = (base + 1).clamp(0, nd as i64) as usize;
+    (lo, hi.max(lo))
+}
+
+simd_fn! {
+    fn census_cost_row(left: &[u64], right_rev: &[u64], min_disp: i32, nd: usize, np: usize, out: &mut [u16]) {
+        let w = left.len();
+        for (x, (o, &cl)) in out.chunks_exact_mut(np).zip(left).enumerate() {
+            let (lo, hi) = inside(x, w, min_disp, nd);
+            o[..lo].fill(OUTSIDE_COST as u16);
+            o[hi..nd].fill(OUTSIDE_COST as u16);
+            if hi > lo {
+                // right pixel x − min_disp − k is reversed index w − 1 − x + min_disp + k
+                let j0 = (w as i64 - 1 - x as i64 + min_disp as i64 + lo as i64) as usize;
+                let r = &right_rev[j0..j0 + (hi - lo)];
+                for (c, &cr) in o[lo..hi].iter_mut().zip(r) {
+                    *c = (cl ^ cr).count_ones() as u16;
+                }
+            }
+        }
+    }
+}
+
+/// Grey level, min and max of `{I(x − ½), I(x), I(x + ½)}` (linear interpolation).
+fn bt_planes(img: &[u8], w: usize) -> [Vec<u8>; 3] {
+    let mut lo = vec![0u8; img.len()];
+    let mut hi = vec![0u8; img.len()];
+    for ((row, lo), hi) in img.chunks(w).zip(lo.chunks_mut(w)).zip(hi.chunks_mut(w)) {
+        for x in 0..w {
+            let c = row[x] as u16;
+            let a = (c + row[x.saturating_sub(1)] as u16) / 2;
+            let b = (c + row[(x + 1).min(w - 1)] as u16) / 2;
+            lo[x] = c.min(a).min(b) as u8;
+            hi[x] = c.max(a).max(b) as u8;
+        }
+    }
+    [img.to_vec(), lo, hi]
+}
+
+simd_fn! {
+    fn bt_cost_row(
+        l: &[u8], l_lo: &[u8], l_hi: &[u8],
+        r: &[u8], r_lo: &[u8], r_hi: &[u8],
+        min_disp: i32, nd: usize, np: usize, out: &mut [u16],
+    ) {
+        let w = l.len();
+        for (x, o) in out.chunks_exact_mut(np).enumerate() {
+            let (lo, hi) = inside(x, w, min_disp, nd);
+            o[..lo].fill(OUTSIDE_COST as u16);
+            o[hi..nd].fill(OUTSIDE_COST as u16);
+            if hi > lo {
+                let j0 = (w as i64 - 1 - x as i64 + min_disp as i64 + lo as i64) as usize;
+                let n = hi - lo;
+                let (il, il_lo, il_hi) = (l[x], l_lo[x], l_hi[x]);
+                let rr = &r[j0..j0 + n];
+                let rlo = &r_lo[j0..j0 + n];
+                let rhi = &r_hi[j0..j0 + n];
+                for (i, c) in o[lo..hi].iter_mut().enumerate() {
+                    let d_lr = il.saturating_sub(rhi[i]).max(rlo[i].saturating_sub(il));
+                    let d_rl = rr[i].saturating_sub(il_hi).max(il_lo.saturating_sub(rr[i]));
+                    *c = d_lr.min(d_rl).min(MAX_COST) as u16;
+                }
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn census_bits_and_costs() {
+        // A single bright pixel: its census has no darker... all 62 neighbours darker.
+        let (w, h) = (12, 9);
+        let mut img = vec![10u8; w * h];
+        img[4 * w + 6] = 200;
+        let c = census(&img, w, h);
+        assert_eq!(c[4 * w + 6].count_ones(), 62);
+        assert_eq!(
+            c[4 * w + 5].count_ones(),
+            0,
+            "the bright neighbour is not darker"
+        );
+        // Identical pictures: cost 0 at disparity 0, outside cost where x − d < 0.
+        let src = CostSource::new(DenseCost::Census, &img, &img, w, h, 0, 4);
+        let mut row = src.new_row(999);
+        assert_eq!(src.np, 16);
+        src.row(4, &mut row);
+        assert_eq!(row[15], 999, "padding lanes are kept");
+        let row: Vec<u16> = row.chunks(16).flat_map(|p| p[..4].to_vec()).collect();
+        let o = OUTSIDE_COST as u16;
+        assert_eq!(&row[0..4], &[0, o, o, o]);
+        assert_eq!(row[6 * 4], 0);
+        assert_eq!(row[6 * 4 + 1], 62, "bright centre vs its dark neighbour");
+    }
+
+    #[test]
+    fn inside_range() {
+        assert_eq!(inside(0, 10, 0, 4), (0, 1));
+        assert_eq!(inside(5, 10, 0, 4), (0, 4));
+        // negative disparities: x − d may pass the right edge
+        assert_eq!(inside(9, 10, -2, 4), (2, 4));
+        assert_eq!(inside(0, 10, 3, 4), (0, 0));
+    }
+}
