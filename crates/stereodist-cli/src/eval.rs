@@ -56,6 +56,10 @@ pub struct EvalArgs {
     /// BM window side, px, odd (default: the library's).
     #[arg(long)]
     pub block: Option<usize>,
+    /// Write each method's disparity map to DIR/METHOD.pfm (invalid = inf), as the
+    /// peer's --save.
+    #[arg(long, value_name = "DIR")]
+    pub save: Option<std::path::PathBuf>,
 }
 
 fn parse_paths(s: &str) -> Result<u32, String> {
@@ -134,6 +138,11 @@ fn eval_case(case: &Case, methods: &[DenseMethod], a: &EvalArgs) -> Result<CaseR
             opts.block = b;
         }
         let r = evaluate(case, &opts, a.runs as usize)?;
+        if let Some(dir) = &a.save {
+            std::fs::create_dir_all(dir)
+                .with_context(|| format!("cannot create {}", dir.display()))?;
+            r.map.write_pfm(&dir.join(format!("{}.pfm", m.name())))?;
+        }
         for (k, v) in r.metrics() {
             metrics.insert(k, serde_json::json!(v));
         }

@@ -136,13 +136,31 @@ pub fn score(disp: &[f32], truth: &[f32], mask: Option<&[bool]>, width: usize) -
 /// disparities `0 ..= ndisp − 1`), holes left for the scorer's fill.
 pub fn eval_options(case: &Case, method: DenseMethod, ndisp: Option<usize>) -> DenseOptions {
     let nd = ndisp.unwrap_or(case.ndisp).max(2);
-    DenseOptions {
+    let mut o = DenseOptions {
         method,
         min_disp: 0,
         max_disp: nd as i32 - 1,
         fill: false,
         ..DenseOptions::default()
+    };
+    // TEMP experiment knobs
+    let env = |k: &str| std::env::var(k).ok().and_then(|v| v.parse::<f64>().ok());
+    if let Some(v) = env("SD_ADAPT") {
+        o.adaptive_p2 = v != 0.0;
     }
+    if let Some(v) = env("SD_UNIQ") {
+        o.uniqueness_pct = v as u32;
+    }
+    if let Some(v) = env("SD_LR") {
+        o.lr_max_diff = if v < 0.0 { None } else { Some(v as u32) };
+    }
+    if let Some(v) = env("SD_SPECKLE") {
+        o.speckle_size = v as usize;
+    }
+    if let Some(v) = env("SD_SUBPIX") {
+        o.subpixel = v != 0.0;
+    }
+    o
 }
 
 /// One method run on one case.

@@ -1,6 +1,57 @@
 //! Distances from stereoscopic picture pairs.
 //!
-//! (crate docs: written at the end)
+//! Two cameras side by side see a point at slightly different columns; that
+//! difference, the disparity `d`, gives the point's depth `Z = f·B/d` (focal length `f`
+//! in pixels, baseline `B` in metres). This crate finds the point of the left picture
+//! in the right one, says how far away it is, how precise that is, and whether the match
+//! can be trusted. It starts from Mrovlje & Vrančić (2008), whose method is kept as a
+//! reference ([`Method::Paper`], [`match_paper`]); the default matcher
+//! ([`match_point`]) adds subpixel disparity, an uncertainty from each match's own fit,
+//! a per-point window, and a [`Status`] when the answer cannot be trusted.
+//!
+//! # Example
+//!
+//! ```
+//! use stereodist::{measure_point, paper_scene, render_demo, LeftPx, MeasureOptions, Status};
+//!
+//! // The built-in scene: marker boards at 10–60 m, 1600 px wide, 50° field of view.
+//! let pair = render_demo(0.2).unwrap();
+//! let marker = &paper_scene().markers[5]; // the 60 m board
+//! let (x, y) = marker.left_px;
+//! let m = measure_point(&pair.left, &pair.right, &pair.rig, LeftPx::new(x, y), &MeasureOptions::default()).unwrap();
+//! assert_eq!(m.status, Status::Ok);
+//! let z = m.distance_m.unwrap();
+//! assert!((z - 60.0).abs() < 0.6, "{z} m ± {:?}", m.uncertainty_m);
+//! ```
+//!
+//! Real pictures: [`load_pair`] decodes them, [`RigSpec::build`] assembles the camera
+//! constants from flags, a calibration file or EXIF, [`measure_point`] measures, and
+//! [`between`] gives the size of an object from two measured points.
+//!
+//! # Conventions
+//!
+//! - **Pixels**: `x` runs right, `y` down; pixel centres are at whole numbers, so the
+//!   top-left pixel is `(0, 0)` and a picture `w` wide spans `−0.5..w − 0.5`. The
+//!   default principal point is `((w − 1)/2, (h − 1)/2)`.
+//! - **Frames**: [`LeftPx`] and [`RightPx`] are positions in the left and right
+//!   pictures and do not mix. 3-D points ([`CameraPoint`], `point_m`) are in the left
+//!   camera's frame: `X` right, `Y` down, `Z` forward along the optical axis, metres.
+//! - **Disparity**: `d = x_left − x_right ≥ 0` for points in front of a parallel rig,
+//!   in pixels, never scaled (OpenCV's fixed-point ×16 is not used anywhere).
+//! - **Depth and range**: `distance_m` is the depth `Z` along the optical axis (the
+//!   paper's D); `range_m` is the straight-line distance from the left camera's centre.
+//!   With principal points that differ, `Z = f·B/(d + doffs)`, `doffs = cx_right − cx_left`.
+//! - **Units**: lengths in metres unless a name says otherwise (`_mm`, `_px`); angles
+//!   as [`Angle`] (radians inside, built from degrees or radians explicitly); lengths
+//!   typed by users as [`Length`], always with a unit.
+//! - **Grey levels**: pictures are grey `f32` in 0–255 (Rec. 601 luma).
+//! - **Uncertainties** are one standard deviation.
+//!
+//! # Errors
+//!
+//! One [`Error`] type with kinds; messages are single lines naming the file, field or
+//! line, with the expected and the found value. Sizes read from headers are checked
+//! against [`MAX_PIXELS`] before anything is allocated.
 
 mod calib;
 mod camera;

@@ -631,8 +631,8 @@ pub fn match_paper(
 /// `1 − best / second-best local minimum`: 0 when another place matches as well,
 /// 1 when nothing else comes close.
 fn uniqueness(costs: &[f32], best: usize) -> f64 {
-    let c1 = costs[best] as f64;
-    let c2 = second_minimum(costs, best).map_or(f64::INFINITY, |(_, c)| c as f64);
+    let c1 = vertex_value(costs, best);
+    let c2 = second_minimum(costs, best).map_or(f64::INFINITY, |(_, c)| c);
     if !c2.is_finite() {
         1.0
     } else if c2 <= 0.0 {
@@ -642,15 +642,32 @@ fn uniqueness(costs: &[f32], best: usize) -> f64 {
     }
 }
 
-/// The best local minimum other than `best` and its immediate neighbours.
-fn second_minimum(costs: &[f32], best: usize) -> Option<(usize, f32)> {
+/// The cost at a minimum's parabola vertex rather than at its whole pixel: two equally
+/// good matches whose true positions fall at different fractions of a pixel would
+/// otherwise look unequal, and the worse-sampled one could lose to a false match.
+fn vertex_value(costs: &[f32], k: usize) -> f64 {
+    let c0 = costs[k] as f64;
+    if k == 0 || k + 1 >= costs.len() {
+        return c0;
+    }
+    let (cm, cp) = (costs[k - 1] as f64, costs[k + 1] as f64);
+    let den = cm - 2.0 * c0 + cp;
+    if den <= 0.0 {
+        return c0;
+    }
+    (c0 - (cm - cp).powi(2) / (8.0 * den)).clamp(0.0, c0)
+}
+
+/// The best local minimum other than `best` and its immediate neighbours, ranked and
+/// valued at its vertex.
+fn second_minimum(costs: &[f32], best: usize) -> Option<(usize, f64)> {
     let n = costs.len();
     (0..n)
         .filter(|&k| k + 1 < best || k > best + 1)
         .filter(|&k| {
             (k == 0 || costs[k] <= costs[k - 1]) && (k + 1 == n || costs[k] <= costs[k + 1])
         })
-        .map(|k| (k, costs[k]))
+        .map(|k| (k, vertex_value(costs, k)))
         .min_by(|a, b| a.1.total_cmp(&b.1))
 }
 
@@ -662,6 +679,9 @@ fn second_minimum(costs: &[f32], best: usize) -> Option<(usize, f32)> {
 /// 0–255) or of the normalised cost, and were set on rendered pairs and checked on the
 /// shared real data; they are not tuned per scene.
 mod limits {
+    /// Effective number of pixels under the support weights, `(Σw)²/Σw²`, below which
+    /// a window has too little of the centre's surface to match on.
+    pub const MIN_SUPPORT_PX: f64 = 25.0;
     /// Standard deviation of the window's grey levels below which it is `low_texture`.
     pub const MIN_TEXTURE_STD: f64 = 2.0;
     /// A disparity standard deviation above this is too vague to count as a match.
@@ -894,7 +914,7 @@ fn match_window(
         cost: opts.cost,
         weights: support_weights(left, x, y, h),
     };
-    let texture_std = window_std(left, x, y, h);
+    let texture_std = window_std(left, x, y, h, &probe.weights);
     let mut rs = probe.row(0, d_lo, d_hi);
     if vt > 0 {
         rs = probe.vertical(&dys, d_lo, d_hi, rs);
@@ -903,9 +923,9 @@ fn match_window(
     let best = rs.best;
     let d_int = rs.d_lo + best as i32;
     let c1 = rs.curve[best] as f64;
-    let second = second_minimum(&rs.curve, best);
     let unique = uniqueness(&rs.curve, best);
-    let c2 = second.map_or(f64::INFINITY, |(_, c)| c as f64);
+    let c2 = second_minimum(&rs.curve, best).map_or(f64::INFINITY, |(_, c)| c);
+    let c1_vertex = vertex_value(&rs.curve, best);
 
     // Subpixel: the fit that suits the cost, then (optionally) an intensity fit.
     let frac = if best > 0 && best + 1 < n {
@@ -958,8 +978,14 @@ fn match_window(
     };
 
     let at_edge = best == 0 || best + 1 == n;
-    let ambiguous = unique < limits::MIN_UNIQUENESS || c2 - c1 < limits::ABS_MARGIN;
-    let status = if texture_std < limits::MIN_TEXTURE_STD {
+    let ambiguous = unique < limits::MIN_UNIQUENESS || c2 - c1_vertex < limits::ABS_MARGIN;
+    let support: f64 = {
+        let (s1, s2) = probe.weights.iter().fold((0.0f64, 0.0f64), |(a, b), &k| {
+            (a + k as f64, b + (k as f64) * (k as f64))
+        });
+        s1 * s1 / s2.max(1e-30)
+    };
+    let status = if texture_std < limits::MIN_TEXTURE_STD || support < limits::MIN_SUPPORT_PX {
         Status::LowTexture
     } else if at_edge {
         Status::OutOfRange
@@ -989,16 +1015,22 @@ fn match_window(
     }
 }
 
-fn window_std(img: &GrayImage, x: usize, y: usize, h: usize) -> f64 {
-    let (mut s, mut s2) = (0.0f64, 0.0f64);
-    for r in y - h..=y + h {
-        for &v in &img.row(r)[x - h..=x + h] {
-            s += v as f64;
-            s2 += (v as f64) * (v as f64);
+/// Standard deviation of the window's grey levels under the support weights: the
+/// contrast the match actually rests on. A window across an outline has plenty of
+/// contrast, but with the weights on the centre's side of it there may be none left.
+fn window_std(img: &GrayImage, x: usize, y: usize, h: usize, weights: &[f32]) -> f64 {
+    let w = 2 * h + 1;
+    let (mut s, mut s2, mut total) = (0.0f64, 0.0f64, 0.0f64);
+    for r in 0..w {
+        let row = &img.row(y + r - h)[x - h..=x + h];
+        for (c, &v) in row.iter().enumerate() {
+            let k = weights[r * w + c] as f64;
+            s += k * v as f64;
+            s2 += k * (v as f64) * (v as f64);
+            total += k;
         }
     }
-    let n = ((2 * h + 1) * (2 * h + 1)) as f64;
-    ((s2 - s * s / n) / n).max(0.0).sqrt()
+    ((s2 - s * s / total) / total).max(0.0).sqrt()
 }
 
 /// Vertex of the parabola through three costs, as an offset from the middle one.
@@ -1183,8 +1215,11 @@ mod tests {
     #[test]
     fn second_minimum_skips_the_best_basin() {
         let c = [5.0, 3.0, 1.0, 3.0, 5.0, 2.0, 5.0];
+        // Vertices: the best at 1 − 0/(8·4) = 1, the second at 2 − 0/(8·6) = 2.
         assert_eq!(second_minimum(&c, 2), Some((5, 2.0)));
         assert!((uniqueness(&c, 2) - 0.5).abs() < 1e-12);
+        // An asymmetric minimum's vertex lies below its sample: (4, 1, 2) → 1 − 4/32.
+        assert!((vertex_value(&[4.0, 1.0, 2.0], 1) - 0.875).abs() < 1e-12);
         let flat = [5.0, 4.0, 1.0, 4.0, 5.0];
         assert_eq!(second_minimum(&flat, 2), None);
         assert_eq!(uniqueness(&flat, 2), 1.0);

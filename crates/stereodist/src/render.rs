@@ -978,6 +978,9 @@ impl PreparedNoise {
     /// first ray's, and when all rays fall in one lattice cell (the common case for all
     /// but the finest octaves) they share its gradients in one vectorisable loop.
     fn eval_sum(&self, rays: &[Sample], scratch: &mut Scratch) -> f32 {
+        if rays.is_empty() {
+            return 0.0;
+        }
         let k = rays.len().min(MAX_RAYS);
         let rays = &rays[..k];
         // Lanes are processed four at a time with explicit per-lane sums (float sums

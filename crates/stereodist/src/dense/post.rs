@@ -2,8 +2,7 @@
 //! winner-takes-all with uniqueness test and subpixel refinement, left-right check,
 //! speckle filter, background fill.
 
-use super::cost::inside;
-use super::simd::{simd_fn, LANES};
+use super::simd::{simd_fn, LANES, V};
 use super::{DenseOptions, DisparityMap};
 
 /// The winner-takes-all settings, copied out of [`DenseOptions`].
@@ -30,68 +29,81 @@ impl WtaParams {
 }
 
 /// Best (lowest cost, smallest index on ties) and second best outside best ± 1 of one
-/// pixel's costs, lanes `nd..` ignored. Chunked so that each step is one SIMD
-/// operation: the minimum first, then the chunk holding it, then the masked minimum.
+/// pixel's costs. `pad` has all ones in the lanes `nd..np`, which are ignored. Each
+/// step is a SIMD operation per chunk: the minimum, then the chunk holding it, then
+/// the minimum with best ± 1 masked.
 #[inline(always)]
-fn best_two(s: &[u16], nd: usize) -> (usize, u16, u16) {
+fn best_two(s: &[u16], pad: V, nd: usize) -> (usize, u16, u16) {
     let np = s.len();
-    let mut mv = [u16::MAX; LANES];
+    let last = np - LANES;
+    let get = |o: usize| {
+        let v = V::load(s, o);
+        if o == last {
+            v.or(pad)
+        } else {
+            v
+        }
+    };
+    // Chunk minima by horizontal reductions (PHMINPOSUW), keeping the first best chunk.
+    let mut best = u16::MAX;
+    let mut bo = 0;
     for o in (0..np).step_by(LANES) {
-        let v: &[u16; LANES] = s[o..o + LANES].try_into().expect("whole chunk");
-        for i in 0..LANES {
-            let val = if o + i < nd { v[i] } else { u16::MAX };
-            mv[i] = mv[i].min(val);
+        let h = get(o).hmin();
+        if h < best {
+            best = h;
+            bo = o;
         }
     }
-    let best = mv.iter().copied().min().unwrap_or(u16::MAX);
-    let mut k = 0;
-    for o in (0..np).step_by(LANES) {
-        let v: &[u16; LANES] = s[o..o + LANES].try_into().expect("whole chunk");
-        if v.iter().fold(false, |a, &x| a | (x == best)) {
-            k = o + v.iter().position(|&x| x == best).unwrap_or(0);
-            break;
-        }
-    }
+    let k = bo + get(bo).0.iter().position(|&x| x == best).unwrap_or(0);
     let k = k.min(nd - 1);
-    let mut sv = [u16::MAX; LANES];
+    // Lane index − (k − 1) is below 3 exactly for best ± 1.
+    let three = V::splat(3);
+    let mut sv = V::splat(u16::MAX);
     for o in (0..np).step_by(LANES) {
-        let v: &[u16; LANES] = s[o..o + LANES].try_into().expect("whole chunk");
-        for i in 0..LANES {
-            let d = o + i;
-            let val = if d < nd && d.abs_diff(k) > 1 {
-                v[i]
-            } else {
-                u16::MAX
-            };
-            sv[i] = sv[i].min(val);
-        }
+        let near = V::iota((o as u16).wrapping_sub(k as u16).wrapping_add(1)).lt(three);
+        sv = sv.min(get(o).or(near));
     }
-    (k, best, sv.iter().copied().min().unwrap_or(u16::MAX))
+    (k, best, sv.hmin())
 }
 
 simd_fn! {
-    /// Disparities and confidences of one row from its costs `s[x·D + k]`: left
+    /// Disparities and confidences of one row from its costs `s[x·np + k]`: left
     /// winner, uniqueness, subpixel, and the left-right check against the winner of
     /// the right picture's pixels, found from the same costs (`S_right(x_r, d) =
     /// S(x_r + d, d)`).
     pub(crate) fn wta_row(s: &[u16], w: usize, p: &WtaParams) -> (Vec<f32>, Vec<f32>) {
         let (nd, np) = (p.nd, p.np);
+        let mut pad = V::splat(0);
+        for i in 0..LANES {
+            if np - LANES + i >= nd {
+                pad.0[i] = u16::MAX;
+            }
+        }
         let mut disp = vec![f32::INFINITY; w];
         let mut conf = vec![0f32; w];
         let mut ks = vec![u16::MAX; w];
-        // Right winners, indexed by w − 1 − x_r (reversed so that the update below
-        // runs forward over contiguous memory).
-        let mut right = vec![u32::MAX; if p.lr_max_diff.is_some() { w } else { 0 }];
+        // Right winners (cost, index), at `off + w − 1 − x_r`: reversed so that each
+        // left pixel's update runs forward over contiguous memory, with room on both
+        // sides for the lanes whose right pixel lies outside the picture.
+        let check = p.lr_max_diff.is_some();
+        let off = np + w;
+        let len = if check { 3 * w + 3 * np } else { 0 };
+        let mut rcost = vec![u16::MAX; len];
+        let mut rk = vec![0u16; len];
         for x in 0..w {
             let sx = &s[x * np..(x + 1) * np];
-            let (k, best, second) = best_two(sx, nd);
-            if p.lr_max_diff.is_some() {
-                let (lo, hi) = inside(x, w, p.min_disp, nd);
-                if hi > lo {
-                    let j0 = (w as i64 - 1 - x as i64 + p.min_disp as i64 + lo as i64) as usize;
-                    for (i, (r, &v)) in right[j0..j0 + (hi - lo)].iter_mut().zip(&sx[lo..hi]).enumerate() {
-                        *r = (*r).min((v as u32) << 16 | (lo + i) as u32);
+            let (k, best, second) = best_two(sx, pad, nd);
+            if check {
+                let j0 = (off as i64 + w as i64 - 1 - x as i64 + p.min_disp as i64) as usize;
+                for o in (0..np).step_by(LANES) {
+                    let mut v = V::load(sx, o);
+                    if o == np - LANES {
+                        v = v.or(pad);
                     }
+                    let rc = V::load(&rcost, j0 + o);
+                    let better = v.lt(rc);
+                    rc.min(v).store(&mut rcost, j0 + o);
+                    V::load(&rk, j0 + o).select(better, V::iota(o as u16)).store(&mut rk, j0 + o);
                 }
             }
             if p.uniqueness_pct > 0
@@ -108,8 +120,10 @@ simd_fn! {
                 }
             }
             disp[x] = d + p.min_disp as f32;
-            conf[x] = if second == 0 || second == u16::MAX {
-                if second == u16::MAX { 1.0 } else { 0.0 }
+            conf[x] = if second == u16::MAX {
+                1.0
+            } else if second == 0 {
+                0.0
             } else {
                 (1.0 - best as f32 / second as f32).clamp(0.0, 1.0)
             };
@@ -123,12 +137,15 @@ simd_fn! {
                 }
                 let xr = x as i64 - p.min_disp as i64 - k as i64;
                 if xr < 0 || xr >= w as i64 {
-                    // The match lies outside the right picture: no check is possible;
-                    // the value comes from the aggregation of its neighbours.
+                    // The match lies outside the right picture, so the right camera
+                    // does not see the point and nothing confirms the value, which
+                    // the aggregation merely carried over from the neighbours.
+                    disp[x] = f32::INFINITY;
+                    conf[x] = 0.0;
                     continue;
                 }
-                let kr = (right[w - 1 - xr as usize] & 0xffff) as i64;
-                if (k as i64 - kr).unsigned_abs() > max_diff as u64 {
+                let kr = rk[off + w - 1 - xr as usize];
+                if (k as i64 - kr as i64).unsigned_abs() > max_diff as u64 {
                     disp[x] = f32::INFINITY;
                     conf[x] = 0.0;
                 }
@@ -245,12 +262,28 @@ mod tests {
 
     #[test]
     fn best_two_skips_the_neighbours() {
-        let mut s = [0u16; 32];
+        let pad = |nd: usize| {
+            let mut p = V::splat(0);
+            for i in 0..LANES {
+                if (nd.div_ceil(LANES) - 1) * LANES + i >= nd {
+                    p.0[i] = u16::MAX;
+                }
+            }
+            p
+        };
+        let mut s = [0u16; 16];
         s[..7].copy_from_slice(&[9, 3, 1, 2, 8, 4, 7]);
-        assert_eq!(best_two(&s, 7), (2, 1, 4), "padding lanes (0) are ignored");
+        assert_eq!(
+            best_two(&s, pad(7), 7),
+            (2, 1, 4),
+            "padding lanes (0) are ignored"
+        );
+        let mut s = [9u16; 32];
         s[20] = 0;
-        assert_eq!(best_two(&s, 32), (7, 0, 0));
-        assert_eq!(best_two(&[5u16; 16], 2), (0, 5, u16::MAX));
+        s[21] = 1;
+        s[3] = 2;
+        assert_eq!(best_two(&s, pad(32), 32), (20, 0, 2));
+        assert_eq!(best_two(&[5u16; 16], pad(2), 2), (0, 5, u16::MAX));
     }
 
     #[test]

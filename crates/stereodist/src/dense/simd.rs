@@ -108,9 +108,32 @@ impl V {
     pub(crate) fn eq(self, b: V) -> V {
         self.zip(b, |x, y| if x == y { u16::MAX } else { 0 })
     }
+    /// Lanes where `self < b` are 0xffff, others 0.
+    #[inline(always)]
+    pub(crate) fn lt(self, b: V) -> V {
+        self.zip(b, |x, y| if x < y { u16::MAX } else { 0 })
+    }
     #[inline(always)]
     pub(crate) fn or(self, b: V) -> V {
         self.zip(b, |x, y| x | y)
+    }
+    /// `mask ? a : self`, lane by lane (`mask` lanes all ones or all zeros).
+    #[inline(always)]
+    pub(crate) fn select(self, mask: V, a: V) -> V {
+        let mut r = [0u16; LANES];
+        for i in 0..LANES {
+            r[i] = (a.0[i] & mask.0[i]) | (self.0[i] & !mask.0[i]);
+        }
+        V(r)
+    }
+    /// `base, base + 1, …`
+    #[inline(always)]
+    pub(crate) fn iota(base: u16) -> V {
+        let mut r = [0u16; LANES];
+        for (i, v) in r.iter_mut().enumerate() {
+            *v = base.wrapping_add(i as u16);
+        }
+        V(r)
     }
     #[inline(always)]
     pub(crate) fn hmin(self) -> u16 {

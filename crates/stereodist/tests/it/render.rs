@@ -1,9 +1,9 @@
 //! The renderer's ground truth and its imperfections do what they claim.
 
 use stereodist::{
-    demo_focal_px, paper_scene, render_demo, render_pair, render_view, Angle, FocalSpec, GrayImage,
-    Noise, RenderOptions, RenderedPair, Scene, Surface, Texture, DEMO_BASELINES_M, DEMO_HEIGHT,
-    DEMO_HFOV_DEG, DEMO_WIDTH,
+    demo_focal_px, paper_scene, render_demo, render_demo_with, render_pair, render_view, Angle,
+    FocalSpec, GrayImage, Noise, RenderOptions, RenderedPair, Scene, Surface, Texture,
+    DEMO_BASELINES_M, DEMO_HEIGHT, DEMO_HFOV_DEG, DEMO_WIDTH,
 };
 
 fn small_opts(width: usize, height: usize) -> RenderOptions {
@@ -61,14 +61,19 @@ fn shift_rms(left: &GrayImage, right: &GrayImage, shift: f64) -> f64 {
     (ss / n as f64).sqrt()
 }
 
-/// The shift in `[guess − 1, guess + 1]` (steps of 0.005 px) that best maps `left` onto `right`.
+/// The shift in `[guess − 1, guess + 1]` that best maps `left` onto `right`: a scan in
+/// steps of 0.05 px, then one in steps of 0.0025 px around the best.
 fn best_shift(left: &GrayImage, right: &GrayImage, guess: f64) -> f64 {
-    (0..=400)
-        .map(|i| guess - 1.0 + i as f64 * 0.005)
-        .map(|s| (s, shift_rms(left, right, s)))
-        .min_by(|a, b| a.1.total_cmp(&b.1))
-        .unwrap()
-        .0
+    let scan = |from: f64, step: f64| {
+        (0..=40)
+            .map(|i| from + i as f64 * step)
+            .map(|s| (s, shift_rms(left, right, s)))
+            .min_by(|a, b| a.1.total_cmp(&b.1))
+            .unwrap()
+            .0
+    };
+    let coarse = scan(guess - 1.0, 0.05);
+    scan(coarse - 0.05, 0.0025)
 }
 
 fn transpose(img: &GrayImage) -> GrayImage {
@@ -136,10 +141,9 @@ fn detail_finer_than_a_pixel_is_faded_not_aliased() {
     let pair = render_pair(&scene, &opts).unwrap();
     let (_, texture_std) = std_dev(pair.left.as_slice().iter().copied());
     let at_truth = shift_rms(&pair.left, &pair.right, d);
-    eprintln!("fine detail: std {texture_std}, rms {at_truth}");
     assert!(texture_std > 10.0, "too little texture: {texture_std}");
     assert!(
-        at_truth < 0.02 * texture_std,
+        at_truth < 0.01 * texture_std,
         "rms {at_truth} at the true shift, texture {texture_std}"
     );
     let best = best_shift(&pair.left, &pair.right, d.round());
@@ -527,7 +531,8 @@ fn demo_markers_truth_is_f_b_over_distance() {
     let distances: Vec<f64> = demo.markers.iter().map(|m| m.distance_m).collect();
     assert_eq!(distances, [10.0, 20.0, 30.0, 40.0, 50.0, 60.0]);
     for b in [DEMO_BASELINES_M[0], DEMO_BASELINES_M[5]] {
-        let pair = render_demo(b).unwrap();
+        // The truth does not depend on the anti-aliasing: one ray per pixel is enough here.
+        let pair = render_demo_with(b, |o| o.supersample = 1).unwrap();
         assert_eq!(
             (pair.left.width(), pair.left.height()),
             (DEMO_WIDTH, DEMO_HEIGHT)
