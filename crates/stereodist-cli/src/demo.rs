@@ -205,7 +205,7 @@ fn table_block(b: f64, readings: &[MarkerReading]) -> String {
             reading(&r.paper, 2),
             pct(r.error_pct(Method::Paper)),
             reading(&r.default, 3),
-            pct(r.error_pct(Method::Window)),
+            pct(r.error_pct(Method::Auto)),
             status
         );
     }
@@ -246,7 +246,7 @@ impl Summary {
         let one = |method: Method| {
             let name = match method {
                 Method::Paper => format!("MAD {PAPER_WINDOW}x{PAPER_WINDOW}, integer"),
-                Method::Window => readings
+                Method::Window | Method::Auto => readings
                     .first()
                     .map_or_else(String::new, |r| r.of(method).method.clone()),
             };
@@ -257,7 +257,7 @@ impl Summary {
                 at_0_2_m: (at.count > 0).then_some(at),
             }
         };
-        let (paper, default) = (one(Method::Paper), one(Method::Window));
+        let (paper, default) = (one(Method::Paper), one(Method::Auto));
         let target_met = default.at_0_2_m.as_ref().map(|w| w.within(TARGET_PCT));
         Summary {
             paper,
@@ -327,7 +327,7 @@ impl<'a> JsonRow<'a> {
         JsonRow {
             reading: r,
             paper_error_pct: r.error_pct(Method::Paper),
-            default_error_pct: r.error_pct(Method::Window),
+            default_error_pct: r.error_pct(Method::Auto),
         }
     }
 }

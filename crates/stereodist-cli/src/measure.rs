@@ -5,8 +5,8 @@ use anyhow::{bail, Context, Result};
 use clap::Args;
 use std::path::{Path, PathBuf};
 use stereodist::{
-    between, load_pair, measure_point, Angle, Cost, FocalSpec, LeftPx, Length, MeasureOptions,
-    Measurement, Method, RigSpec,
+    between, load_pair, measure_points, Angle, Cost, FocalSpec, LeftPx, Length, MeasureOptions,
+    Method, RigSpec,
 };
 
 /// Camera constants, shared by every command that turns pixels into metres.
@@ -102,9 +102,11 @@ impl CameraArgs {
 /// Matching settings, shared by the commands that match points.
 #[derive(Args, Debug, Clone)]
 pub struct MatchArgs {
-    /// `window` (default: subpixel, checked, window chosen per point) or `paper`
-    /// (the 2008 paper exactly: MAD, integer disparity).
-    #[arg(long, default_value = "window")]
+    /// `auto` (default: window matching checked against a dense semi-global map, which
+    /// also answers where a window cannot), `window` (window matching alone: subpixel,
+    /// checked, window chosen per point) or `paper` (the 2008 paper exactly: MAD,
+    /// integer disparity).
+    #[arg(long, default_value = "auto")]
     pub method: Method,
     /// Matching cost: zncc (default), sad, ssd or census.
     #[arg(long, default_value = "zncc")]
@@ -265,12 +267,13 @@ pub fn run(a: MeasureArgs) -> Result<()> {
     let (w, h) = (pair.left.width(), pair.left.height());
     let rig = a.camera.spec().build(w, h, Some(&pair.left_bytes))?;
     let opts = a.matching.options(w);
-    let mut results: Vec<Measurement> = Vec::with_capacity(points.len());
-    for p in points {
-        let mut m = measure_point(&pair.left, &pair.right, &rig, LeftPx::new(p.x, p.y), &opts)
-            .with_context(|| p.source.clone())?;
+    let pixels: Vec<LeftPx> = points.iter().map(|p| LeftPx::new(p.x, p.y)).collect();
+    for (p, px) in points.iter().zip(&pixels) {
+        px.check_inside(w, h).with_context(|| p.source.clone())?;
+    }
+    let mut results = measure_points(&pair.left, &pair.right, &rig, &pixels, &opts)?;
+    for (m, p) in results.iter_mut().zip(points) {
         m.label = p.label;
-        results.push(m);
     }
     let between = if a.between {
         between(&results[0], &results[1], &rig)

@@ -37,7 +37,7 @@ pub fn print_measurements(
         Format::Csv => {
             writeln!(
                 out,
-                "x,y,label,status,x_right,y_right,vertical_offset_px,disparity_px,disparity_sigma_px,distance_m,uncertainty_m,range_m,X_m,Y_m,Z_m,confidence,window,method,camera_source"
+                "x,y,label,status,x_right,y_right,vertical_offset_px,disparity_px,disparity_sigma_px,distance_m,uncertainty_m,range_m,X_m,Y_m,Z_m,confidence,window,method,camera_source,note"
             )?;
             for m in ms {
                 let p = m.point_m;
@@ -61,6 +61,7 @@ pub fn print_measurements(
                     m.window.to_string(),
                     m.method.clone(),
                     csv_text(&m.camera_source),
+                    csv_text(&m.note),
                 ];
                 writeln!(out, "{}", fields.join(","))?;
             }
@@ -132,6 +133,11 @@ pub fn print_measurements(
                 }
                 if m.status != stereodist::Status::Ok {
                     writeln!(out, "{:<10} {}", "", m.status.explain())?;
+                }
+                if !m.note.is_empty()
+                    && (m.status != stereodist::Status::Ok || m.method.starts_with("sgm"))
+                {
+                    writeln!(out, "{:<10} ({}: {})", "", m.method, m.note)?;
                 }
             }
             if let Some(b) = between {

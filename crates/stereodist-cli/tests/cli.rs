@@ -378,7 +378,10 @@ fn measure_json_has_the_whole_contract_and_the_right_distances() {
         assert_eq!(r["y"], m.left_px.1);
         assert_eq!(r["label"], Value::Null);
         assert_eq!(r["status"], "ok", "{r}");
-        assert_eq!(r["method"], "window/zncc");
+        assert!(
+            r["method"].as_str().unwrap().starts_with("window/zncc"),
+            "{r}"
+        );
         assert!(
             r["camera_source"].as_str().unwrap().contains("--hfov"),
             "{r}"

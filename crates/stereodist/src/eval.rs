@@ -2,7 +2,7 @@
 //! OpenCV peer (`bench/peer_opencv.py`, `fill_background` and `score`), so that our
 //! figures and the peer's read side by side.
 
-use crate::dense::{compute_disparity, DenseMethod, DenseOptions, DisparityMap};
+use crate::dense::{DenseMatcher, DenseMethod, DenseOptions, DisparityMap};
 use crate::error::{Error, Result};
 use crate::truth::Case;
 use serde::Serialize;
@@ -195,11 +195,14 @@ pub fn evaluate(case: &Case, opts: &DenseOptions, runs: usize) -> Result<MethodR
     if runs == 0 {
         return Err(Error::invalid("runs", "must be at least 1, found 0"));
     }
-    let mut map = compute_disparity(&case.left, &case.right, opts)?;
+    // One matcher for all runs, as the peer keeps one OpenCV object: its buffers are
+    // reused after the warm-up.
+    let mut matcher = DenseMatcher::new(opts.clone());
+    let mut map = matcher.compute(&case.left, &case.right)?;
     let mut times = Vec::with_capacity(runs);
     for _ in 0..runs {
         let t0 = Instant::now();
-        map = compute_disparity(&case.left, &case.right, opts)?;
+        map = matcher.compute(&case.left, &case.right)?;
         times.push(t0.elapsed().as_secs_f64() * 1000.0);
     }
     times.sort_by(f64::total_cmp);

@@ -35,7 +35,7 @@ pub struct MarkerReading {
     pub true_distance_m: f64,
     /// The paper's method ([`Method::Paper`]).
     pub paper: Measurement,
-    /// The default method ([`Method::Window`]).
+    /// The default method ([`Method::Auto`]).
     pub default: Measurement,
 }
 
@@ -44,7 +44,7 @@ impl MarkerReading {
     pub fn of(&self, method: Method) -> &Measurement {
         match method {
             Method::Paper => &self.paper,
-            Method::Window => &self.default,
+            Method::Window | Method::Auto => &self.default,
         }
     }
 
@@ -61,7 +61,7 @@ pub fn measure_markers(pair: &RenderedPair, markers: &[Marker]) -> Result<Vec<Ma
     let width = pair.left.width();
     let (paper_opts, default_opts) = (
         experiment_options(Method::Paper, width),
-        experiment_options(Method::Window, width),
+        experiment_options(Method::Auto, width),
     );
     markers
         .iter()

@@ -83,6 +83,23 @@ impl GrayImage {
         self.data[y * self.width + x]
     }
 
+    /// The `width`×`height` part whose top-left pixel is `(x0, y0)`, clipped to the picture.
+    pub fn crop(&self, x0: usize, y0: usize, width: usize, height: usize) -> GrayImage {
+        let x0 = x0.min(self.width);
+        let y0 = y0.min(self.height);
+        let w = width.min(self.width - x0);
+        let h = height.min(self.height - y0);
+        let mut data = Vec::with_capacity(w * h);
+        for y in y0..y0 + h {
+            data.extend_from_slice(&self.row(y)[x0..x0 + w]);
+        }
+        GrayImage {
+            width: w,
+            height: h,
+            data,
+        }
+    }
+
     /// Bilinear sample at a real position, clamped to the picture.
     pub fn sample(&self, x: f64, y: f64) -> f32 {
         let xf = x.clamp(0.0, (self.width - 1) as f64);

@@ -82,7 +82,8 @@ pub use crate::demo::{
     DEMO_HEIGHT, DEMO_HFOV_DEG, DEMO_WIDTH,
 };
 pub use crate::dense::{
-    compute_disparity, DenseCost, DenseMethod, DenseOptions, DisparityMap, Paths, MAX_DISPARITIES,
+    compute_disparity, DenseCost, DenseMatcher, DenseMethod, DenseOptions, DisparityMap, Paths,
+    MAX_DISPARITIES,
 };
 pub use crate::error::{Error, Result};
 pub use crate::eval::{eval_options, evaluate, fill_background, score, MethodReport, Score};
@@ -96,7 +97,8 @@ pub use crate::matching::{
     match_paper, match_point, Cost, MatchOptions, PointMatch, Status, WINDOW_LADDER,
 };
 pub use crate::measure::{
-    between, measure_point, Between, MeasureOptions, Measurement, Method, PAPER_WINDOW,
+    between, measure_point, measure_points, Between, MeasureOptions, Measurement, Method,
+    PAPER_WINDOW,
 };
 pub use crate::pfm::{decode_pfm, read_pfm, write_pfm};
 pub use crate::pixel::{CameraPoint, LeftPx, RightPx};

@@ -193,19 +193,7 @@ fn check_pair(left: &GrayImage, right: &GrayImage) -> Result<()> {
 }
 
 fn check_point(left: &GrayImage, p: LeftPx) -> Result<(usize, usize)> {
-    let (w, h) = (left.width() as f64, left.height() as f64);
-    if !(p.x.is_finite() && p.y.is_finite())
-        || p.x < -0.5
-        || p.y < -0.5
-        || p.x >= w - 0.5
-        || p.y >= h - 0.5
-    {
-        return Err(Error::Point {
-            x: p.x,
-            y: p.y,
-            message: format!("is outside the {}x{} picture", left.width(), left.height()),
-        });
-    }
+    p.check_inside(left.width(), left.height())?;
     Ok((p.x.round() as usize, p.y.round() as usize))
 }
 
@@ -778,6 +766,41 @@ pub fn match_point(
         best.status = Status::Inconsistent;
     }
     Ok(best)
+}
+
+/// A subpixel disparity at `p` near a disparity `d0` found by other means (the dense
+/// matcher), with its standard deviation and the window used: the intensity fit of the
+/// default matcher started at `d0`, with the smallest window of the ladder that has
+/// enough texture under its support weights. `None` when no window fits or the fit
+/// wanders more than a pixel from `d0`.
+pub(crate) fn refine_at(
+    left: &GrayImage,
+    right: &GrayImage,
+    p: LeftPx,
+    d0: f64,
+) -> Option<(f64, f64, usize, f64)> {
+    let (x, y) = check_point(left, p).ok()?;
+    for &w in WINDOW_LADDER.iter() {
+        let h = w / 2;
+        if x < h || y < h || x + h >= left.width() || y + h >= left.height() {
+            return None;
+        }
+        let weights = support_weights(left, x, y, h);
+        if window_std(left, x, y, h, &weights) < limits::MIN_TEXTURE_STD {
+            continue;
+        }
+        let fit = fit_shift(left, right, x, y, y, h, d0, &weights)?;
+        if (fit.disparity - d0).abs() > 1.0 {
+            return None;
+        }
+        return Some((
+            fit.disparity,
+            fit.sigma.hypot(limits::SIGMA_FLOOR_PX),
+            w,
+            fit.correlation,
+        ));
+    }
+    None
 }
 
 /// Integer search over the range at one row offset: costs in order of increasing

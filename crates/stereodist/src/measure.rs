@@ -1,9 +1,10 @@
 //! From a matched point to metres: depth, 3-D point, slant range and their uncertainties.
 
 use crate::camera::{paper_distance_m, paper_one_pixel_error_m, Rig};
+use crate::dense::{compute_disparity, DenseOptions, DisparityMap};
 use crate::error::{Error, Result};
 use crate::image::GrayImage;
-use crate::matching::{match_paper, match_point, MatchOptions, PointMatch, Status};
+use crate::matching::{match_paper, match_point, refine_at, MatchOptions, PointMatch, Status};
 use crate::pixel::{CameraPoint, LeftPx, RightPx};
 use serde::Serialize;
 
@@ -13,8 +14,22 @@ use serde::Serialize;
 pub enum Method {
     /// The paper's method to the letter: MAD, integer disparity, eq. (5) and (8).
     Paper,
-    /// The default: subpixel, checked, window chosen per point.
+    /// Window matching alone: subpixel, checked, window chosen per point.
     Window,
+    /// The default: window matching checked against a dense semi-global disparity map
+    /// of the whole pair, which also answers where a window cannot (slanted or
+    /// low-texture surfaces). Each point says which answer it carries (`method`, `note`).
+    Auto,
+}
+
+impl Method {
+    pub fn name(self) -> &'static str {
+        match self {
+            Method::Paper => "paper",
+            Method::Window => "window",
+            Method::Auto => "auto",
+        }
+    }
 }
 
 impl std::str::FromStr for Method {
@@ -22,10 +37,11 @@ impl std::str::FromStr for Method {
     fn from_str(s: &str) -> Result<Self> {
         match s {
             "paper" => Ok(Method::Paper),
-            "window" | "default" => Ok(Method::Window),
+            "window" => Ok(Method::Window),
+            "auto" | "default" => Ok(Method::Auto),
             _ => Err(Error::invalid(
                 format!("method '{s}'"),
-                "expected window (the default) or paper",
+                "expected auto (the default), window or paper",
             )),
         }
     }
@@ -41,7 +57,7 @@ pub struct MeasureOptions {
 impl Default for MeasureOptions {
     fn default() -> Self {
         MeasureOptions {
-            method: Method::Window,
+            method: Method::Auto,
             matching: MatchOptions::default(),
         }
     }
@@ -76,9 +92,13 @@ pub struct Measurement {
     pub confidence: f64,
     /// Side of the square window used, px.
     pub window: usize,
-    /// `paper`, or `window/<cost>` for the default matcher.
+    /// What gave the disparity: `paper`, `window/<cost>`, `window/<cost>+sgm` (a window
+    /// match confirmed by the dense map) or `sgm+fit` (the dense map's value refined by
+    /// the window's intensity fit, where the window alone could not answer).
     pub method: String,
     pub camera_source: String,
+    /// Why `auto` chose what it chose; empty for the other methods.
+    pub note: String,
     /// Match cost along the search (lower is better), for plotting.
     #[serde(skip)]
     pub curve: Vec<f32>,
@@ -134,6 +154,18 @@ pub fn measure_point(
     p: LeftPx,
     opts: &MeasureOptions,
 ) -> Result<Measurement> {
+    Ok(measure_points(left, right, rig, &[p], opts)?.remove(0))
+}
+
+/// Measures many points of one pair; with [`Method::Auto`] the dense map is computed
+/// once for all of them.
+pub fn measure_points(
+    left: &GrayImage,
+    right: &GrayImage,
+    rig: &Rig,
+    points: &[LeftPx],
+    opts: &MeasureOptions,
+) -> Result<Vec<Measurement>> {
     if left.width() != rig.width || left.height() != rig.height {
         return Err(Error::invalid(
             "camera",
@@ -146,42 +178,231 @@ pub fn measure_point(
             ),
         ));
     }
-    let (m, method) = match opts.method {
-        Method::Paper => {
-            let reach = opts
-                .matching
-                .max_disp
-                .unsigned_abs()
-                .max(opts.matching.min_disp.unsigned_abs()) as usize;
-            let n = opts.matching.window.unwrap_or(PAPER_WINDOW);
-            (match_paper(left, right, p, n, reach)?, "paper".to_string())
+    let window_name = format!("window/{}", opts.matching.cost.name());
+    let matches: Vec<PointMatch> = points
+        .iter()
+        .map(|&p| match opts.method {
+            Method::Paper => {
+                let reach =
+                    opts.matching
+                        .max_disp
+                        .unsigned_abs()
+                        .max(opts.matching.min_disp.unsigned_abs()) as usize;
+                let n = opts.matching.window.unwrap_or(PAPER_WINDOW);
+                match_paper(left, right, p, n, reach)
+            }
+            _ => match_point(left, right, p, &opts.matching),
+        })
+        .collect::<Result<_>>()?;
+    match opts.method {
+        Method::Paper => Ok(points
+            .iter()
+            .zip(matches)
+            .map(|(&p, m)| to_measurement(rig, p, m, true, "paper".into()))
+            .collect()),
+        Method::Window => Ok(points
+            .iter()
+            .zip(matches)
+            .map(|(&p, m)| to_measurement(rig, p, m, false, window_name.clone()))
+            .collect()),
+        Method::Auto => {
+            let max_disp = opts.matching.max_disp.min(left.width() as i32 - 1);
+            let range = DenseOptions::with_range(opts.matching.min_disp, max_disp);
+            let cells = left.width() as u64
+                * left.height() as u64
+                * (max_disp - opts.matching.min_disp + 1) as u64;
+            let whole = if cells <= limits::WHOLE_PICTURE_CELLS {
+                Some(compute_disparity(left, right, &range)?)
+            } else {
+                None
+            };
+            points
+                .iter()
+                .zip(matches)
+                .map(|(&p, m)| {
+                    let dense = match &whole {
+                        Some(map) => dense_at(map, p, 0, 0),
+                        None => match crop_around(left, right, p, &range) {
+                            Some((l, r, x0, y0, local)) => {
+                                dense_at(&compute_disparity(&l, &r, &local)?, p, x0, y0)
+                            }
+                            None => None,
+                        },
+                    };
+                    Ok(decide(left, right, rig, p, m, dense, &window_name))
+                })
+                .collect()
         }
-        Method::Window => (
-            match_point(left, right, p, &opts.matching)?,
-            format!("window/{}", opts.matching.cost.name()),
-        ),
-    };
-    Ok(to_measurement(rig, p, m, opts.method, method))
+    }
 }
 
+/// The part of the pair a dense map around `p` needs: rows a margin above and below,
+/// columns from the farthest possible match to a margin right of the point; and the
+/// range searched there (no disparity beyond the point's own column). `None` when no
+/// range is left.
+fn crop_around(
+    left: &GrayImage,
+    right: &GrayImage,
+    p: LeftPx,
+    range: &DenseOptions,
+) -> Option<(GrayImage, GrayImage, usize, usize, DenseOptions)> {
+    let m = limits::CROP_MARGIN_PX;
+    let (x, y) = (p.x.round().max(0.0) as usize, p.y.round().max(0.0) as usize);
+    let max_disp = range.max_disp.min(x as i32);
+    if max_disp <= range.min_disp {
+        return None;
+    }
+    let x0 = x.saturating_sub(max_disp.max(0) as usize + m);
+    let x1 = (x + m + range.min_disp.min(0).unsigned_abs() as usize).min(left.width());
+    let y0 = y.saturating_sub(m);
+    let y1 = (y + m + 1).min(left.height());
+    let (w, h) = (x1 - x0, y1 - y0);
+    if max_disp >= w as i32 {
+        return None;
+    }
+    let local = DenseOptions {
+        max_disp,
+        ..range.clone()
+    };
+    Some((
+        left.crop(x0, y0, w, h),
+        right.crop(x0, y0, w, h),
+        x0,
+        y0,
+        local,
+    ))
+}
+
+/// Thresholds of the `auto` decision, px.
+mod limits {
+    /// Largest cost volume (pixels × disparities) computed for the whole pair at once,
+    /// 128 MB of 16-bit costs; larger pairs get a dense map around each point instead.
+    pub const WHOLE_PICTURE_CELLS: u64 = 64_000_000;
+    /// Margin of the dense map around a point, px: enough for the semi-global paths to
+    /// settle before they reach it.
+    pub const CROP_MARGIN_PX: usize = 64;
+    /// The window match and the dense map agree within this.
+    pub const DENSE_AGREEMENT_PX: f64 = 1.5;
+    /// Valid dense values needed in the 5×5 neighbourhood.
+    pub const DENSE_MIN_NEIGHBOURS: usize = 13;
+    /// Disparity sigma given to a dense value the window fit could not refine: the
+    /// semi-global matcher's subpixel precision on real pictures.
+    pub const DENSE_SIGMA_PX: f64 = 0.5;
+}
+
+/// The dense map's value at `p` and its confidence, used only where its neighbourhood
+/// agrees with it: an isolated value in a ragged patch of the map is as likely a
+/// mismatch as not. `(x0, y0)` is where the map's top-left pixel lies in the picture.
+fn dense_at(map: &DisparityMap, p: LeftPx, x0: usize, y0: usize) -> Option<(f64, f64)> {
+    let (x, y) = (
+        p.x.round() as isize - x0 as isize,
+        p.y.round() as isize - y0 as isize,
+    );
+    let index = |x: isize, y: isize| {
+        (x >= 0 && y >= 0 && (x as usize) < map.width && (y as usize) < map.height)
+            .then(|| y as usize * map.width + x as usize)
+    };
+    let at = |x: isize, y: isize| index(x, y).map(|i| map.data[i]).filter(|v| v.is_finite());
+    let centre = at(x, y)? as f64;
+    let mut near: Vec<f32> = (-2..=2)
+        .flat_map(|dy| (-2..=2).map(move |dx| (dx, dy)))
+        .filter_map(|(dx, dy)| at(x + dx, y + dy))
+        .collect();
+    if near.len() < limits::DENSE_MIN_NEIGHBOURS {
+        return None;
+    }
+    near.sort_by(f32::total_cmp);
+    let median = near[near.len() / 2] as f64;
+    let confidence = map.confidence[index(x, y)?] as f64;
+    ((median - centre).abs() <= limits::DENSE_AGREEMENT_PX).then_some((centre, confidence))
+}
+
+/// The `auto` decision for one point, between the window match and the dense map.
+fn decide(
+    left: &GrayImage,
+    right: &GrayImage,
+    rig: &Rig,
+    p: LeftPx,
+    mut m: PointMatch,
+    dense: Option<(f64, f64)>,
+    window_name: &str,
+) -> Measurement {
+    let dense_conf = dense.map_or(0.0, |(_, c)| c);
+    let dense = dense.map(|(d, _)| d);
+    let (method, note) = match (m.status, m.disparity_px, dense) {
+        (Status::Ok, Some(dw), Some(ds)) if (dw - ds).abs() <= limits::DENSE_AGREEMENT_PX => (
+            format!("{window_name}+sgm"),
+            "window match confirmed by the dense map".to_string(),
+        ),
+        (Status::Ok, Some(dw), Some(ds)) => {
+            m.status = Status::Inconsistent;
+            (
+                window_name.to_string(),
+                format!("the window match ({dw:.2} px) and the dense map ({ds:.2} px) disagree"),
+            )
+        }
+        (Status::Ok, _, None) => {
+            m.status = Status::Inconsistent;
+            (
+                window_name.to_string(),
+                "the dense map has no consistent value here: the point may be hidden in the right picture".to_string(),
+            )
+        }
+        (status, _, Some(ds)) if status != Status::Border => {
+            let (d, sigma, window, quality) = refine_at(left, right, p, ds).unwrap_or((
+                ds,
+                limits::DENSE_SIGMA_PX,
+                m.window,
+                0.5,
+            ));
+            m = PointMatch {
+                status: if d + rig.doffs() > 0.0 {
+                    Status::Ok
+                } else {
+                    Status::Infinite
+                },
+                right: Some(RightPx::new(p.x - d, p.y)),
+                vertical_offset_px: 0.0,
+                disparity_px: Some(d),
+                disparity_sigma_px: Some(sigma),
+                confidence: (quality * dense_conf).sqrt().clamp(0.0, 1.0),
+                window,
+                curve: m.curve,
+                curve_min_disp: m.curve_min_disp,
+            };
+            (
+                "sgm+fit".to_string(),
+                format!("the window match alone was {}; the dense map's value, refined by the window's fit, is used", status.name()),
+            )
+        }
+        _ => (
+            window_name.to_string(),
+            "the dense map does not help here".to_string(),
+        ),
+    };
+    let mut out = to_measurement(rig, p, m, false, method);
+    out.note = note;
+    out
+}
+
+/// `paper`: distance by eq. (5) and the one-pixel error of eq. (8), literally.
 fn to_measurement(
     rig: &Rig,
     p: LeftPx,
     m: PointMatch,
-    method: Method,
+    paper: bool,
     method_name: String,
 ) -> Measurement {
     let (mut distance, mut uncertainty, mut point, mut range) = (None, None, None, None);
     if let (Some(d), Some(sigma)) = (m.disparity_px, m.disparity_sigma_px) {
         if let Some(pt) = rig.triangulate(p.x, p.y, d) {
             let z = pt[2];
-            let (z, dz) = match method {
-                Method::Paper => {
-                    let (w, fov) = (rig.width as f64, rig.hfov());
-                    let z = paper_distance_m(rig.baseline_m, w, fov, d + rig.doffs());
-                    (z, paper_one_pixel_error_m(z, rig.baseline_m, w, fov))
-                }
-                Method::Window => (z, rig.depth_sigma_m(z, sigma)),
+            let (z, dz) = if paper {
+                let (w, fov) = (rig.width as f64, rig.hfov());
+                let z = paper_distance_m(rig.baseline_m, w, fov, d + rig.doffs());
+                (z, paper_one_pixel_error_m(z, rig.baseline_m, w, fov))
+            } else {
+                (z, rig.depth_sigma_m(z, sigma))
             };
             distance = Some(z);
             uncertainty = Some(dz);
@@ -207,6 +428,7 @@ fn to_measurement(
         window: m.window,
         method: method_name,
         camera_source: rig.source.to_string(),
+        note: String::new(),
         curve: m.curve,
         curve_min_disp: m.curve_min_disp,
     }

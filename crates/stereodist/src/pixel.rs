@@ -1,6 +1,7 @@
 //! Pixel positions tagged with the picture they belong to, so that a left-picture
 //! coordinate cannot be passed where a right-picture one is meant.
 
+use crate::error::{Error, Result};
 use serde::Serialize;
 
 /// A position in the left picture, px; pixel centres at integers, `x` right, `y` down.
@@ -20,6 +21,27 @@ pub struct RightPx {
 impl LeftPx {
     pub fn new(x: f64, y: f64) -> Self {
         LeftPx { x, y }
+    }
+
+    /// Refuses a point outside a `width`×`height` picture (pixel centres at integers, so
+    /// the picture spans `−0.5 ..< width − 0.5`).
+    pub fn check_inside(&self, width: usize, height: usize) -> Result<()> {
+        let (w, h) = (width as f64, height as f64);
+        let inside = self.x.is_finite()
+            && self.y.is_finite()
+            && self.x >= -0.5
+            && self.y >= -0.5
+            && self.x < w - 0.5
+            && self.y < h - 0.5;
+        if inside {
+            Ok(())
+        } else {
+            Err(Error::Point {
+                x: self.x,
+                y: self.y,
+                message: format!("is outside the {width}x{height} picture"),
+            })
+        }
     }
 }
 

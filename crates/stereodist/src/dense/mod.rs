@@ -149,6 +149,10 @@ pub struct DenseOptions {
     /// matched pixel must agree within this many px (OpenCV's `disp12MaxDiff`);
     /// `None` turns it off. Removes most occluded pixels and mismatches.
     pub lr_max_diff: Option<u32>,
+    /// 3×3 median of the valid disparities around each valid pixel: removes isolated
+    /// outliers and smooths the integer staircase of slanted surfaces without moving
+    /// edges.
+    pub median: bool,
     /// Speckle filter: connected regions (neighbours within `speckle_range` px) of
     /// fewer than `speckle_size` pixels are made invalid; 0 turns it off. Small
     /// islands of a different disparity are nearly always mismatches.
@@ -176,6 +180,7 @@ impl Default for DenseOptions {
             subpixel: true,
             uniqueness_pct: 5,
             lr_max_diff: Some(1),
+            median: true,
             speckle_size: 100,
             speckle_range: 2.0,
             fill: false,
@@ -326,7 +331,7 @@ impl DisparityMap {
     }
 }
 
-/// Dense left-referenced disparity of a rectified pair.
+/// Dense left-referenced disparity of a rectified pair: [`DenseMatcher`] used once.
 ///
 /// Errors: pictures of different sizes, an empty picture, a range that does not fit
 /// the picture (`max_disp ≥ width`, `max_disp ≤ min_disp`), or bad settings.
@@ -335,37 +340,65 @@ pub fn compute_disparity(
     right: &GrayImage,
     opts: &DenseOptions,
 ) -> Result<DisparityMap> {
-    if (left.width(), left.height()) != (right.width(), right.height()) {
-        return Err(Error::SizeMismatch {
-            left_w: left.width(),
-            left_h: left.height(),
-            right_w: right.width(),
-            right_h: right.height(),
-        });
+    DenseMatcher::new(opts.clone()).compute(left, right)
+}
+
+/// A dense matcher that keeps its large buffers (SGM's cost volume) between calls, for
+/// video or repeated runs: allocating and faulting in `W·H·D·2` fresh bytes costs
+/// about a third of an SGM run.
+#[derive(Debug, Clone)]
+pub struct DenseMatcher {
+    opts: DenseOptions,
+    volume: Vec<u16>,
+}
+
+impl DenseMatcher {
+    pub fn new(opts: DenseOptions) -> Self {
+        DenseMatcher {
+            opts,
+            volume: Vec::new(),
+        }
     }
-    let (w, h) = (left.width(), left.height());
-    if w == 0 || h == 0 {
-        return Err(Error::invalid(
-            "picture",
-            format!("the picture is empty ({w}x{h})"),
-        ));
+
+    pub fn options(&self) -> &DenseOptions {
+        &self.opts
     }
-    opts.validate(w)?;
-    let l8 = cost::to_u8(left);
-    let r8 = cost::to_u8(right);
-    let costs = cost::CostSource::new(
-        opts.cost,
-        &l8,
-        &r8,
-        w,
-        h,
-        opts.min_disp,
-        opts.num_disparities(),
-    );
-    let mut raw = match opts.method {
-        DenseMethod::Sgm => sgm::run(&costs, &l8, opts),
-        DenseMethod::Bm => bm::run(&costs, opts),
-    };
-    post::finish(&mut raw, opts);
-    Ok(raw)
+
+    /// See [`compute_disparity`].
+    pub fn compute(&mut self, left: &GrayImage, right: &GrayImage) -> Result<DisparityMap> {
+        let opts = &self.opts;
+        if (left.width(), left.height()) != (right.width(), right.height()) {
+            return Err(Error::SizeMismatch {
+                left_w: left.width(),
+                left_h: left.height(),
+                right_w: right.width(),
+                right_h: right.height(),
+            });
+        }
+        let (w, h) = (left.width(), left.height());
+        if w == 0 || h == 0 {
+            return Err(Error::invalid(
+                "picture",
+                format!("the picture is empty ({w}x{h})"),
+            ));
+        }
+        opts.validate(w)?;
+        let l8 = cost::to_u8(left);
+        let r8 = cost::to_u8(right);
+        let costs = cost::CostSource::new(
+            opts.cost,
+            &l8,
+            &r8,
+            w,
+            h,
+            opts.min_disp,
+            opts.num_disparities(),
+        );
+        let mut raw = match opts.method {
+            DenseMethod::Sgm => sgm::run(&costs, &l8, opts, &mut self.volume),
+            DenseMethod::Bm => bm::run(&costs, opts),
+        };
+        post::finish(&mut raw, opts);
+        Ok(raw)
+    }
 }

@@ -2,7 +2,7 @@
 //! winner-takes-all with uniqueness test and subpixel refinement, left-right check,
 //! speckle filter, background fill.
 
-use super::simd::{simd_fn, LANES, V};
+use super::simd::{lanes_fn, simd_fn, Lanes, LANES};
 use super::{DenseOptions, DisparityMap};
 
 /// The winner-takes-all settings, copied out of [`DenseOptions`].
@@ -33,52 +33,50 @@ impl WtaParams {
 /// step is a SIMD operation per chunk: the minimum, then the chunk holding it, then
 /// the minimum with best ± 1 masked.
 #[inline(always)]
-fn best_two(s: &[u16], pad: V, nd: usize) -> (usize, u16, u16) {
+fn best_two<L: Lanes>(s: &[u16], pad: L, nd: usize) -> (usize, u16, u16) {
     let np = s.len();
     let last = np - LANES;
     let get = |o: usize| {
-        let v = V::load(s, o);
+        let v = L::load(s, o);
         if o == last {
             v.or(pad)
         } else {
             v
         }
     };
-    // Chunk minima by horizontal reductions (PHMINPOSUW), keeping the first best chunk.
-    let mut best = u16::MAX;
-    let mut bo = 0;
-    for o in (0..np).step_by(LANES) {
-        let h = get(o).hmin();
-        if h < best {
-            best = h;
-            bo = o;
-        }
+    // Per lane: the minimum over the chunks and the first chunk holding it; then the
+    // smallest disparity among the lanes that hold the overall minimum. No branches.
+    let mut mv = L::splat(u16::MAX);
+    let mut mo = L::splat(0);
+    for o in (0..np / LANES).map(|c| c * LANES) {
+        let v = get(o);
+        mo = mo.select(v.lt(mv), L::splat(o as u16));
+        mv = mv.min(v);
     }
-    let k = bo + get(bo).0.iter().position(|&x| x == best).unwrap_or(0);
+    let best = mv.hmin();
+    let k = L::splat(u16::MAX)
+        .select(mv.eq(L::splat(best)), mo.add(L::iota(0)))
+        .hmin() as usize;
     let k = k.min(nd - 1);
     // Lane index − (k − 1) is below 3 exactly for best ± 1.
-    let three = V::splat(3);
-    let mut sv = V::splat(u16::MAX);
-    for o in (0..np).step_by(LANES) {
-        let near = V::iota((o as u16).wrapping_sub(k as u16).wrapping_add(1)).lt(three);
+    let three = L::splat(3);
+    let mut sv = L::splat(u16::MAX);
+    for o in (0..np / LANES).map(|c| c * LANES) {
+        let near = L::iota((o as u16).wrapping_sub(k as u16).wrapping_add(1)).lt(three);
         sv = sv.min(get(o).or(near));
     }
     (k, best, sv.hmin())
 }
 
-simd_fn! {
+lanes_fn! {
     /// Disparities and confidences of one row from its costs `s[x·np + k]`: left
     /// winner, uniqueness, subpixel, and the left-right check against the winner of
     /// the right picture's pixels, found from the same costs (`S_right(x_r, d) =
     /// S(x_r + d, d)`).
-    pub(crate) fn wta_row(s: &[u16], w: usize, p: &WtaParams) -> (Vec<f32>, Vec<f32>) {
+    pub(crate) fn wta_row<L>(s: &[u16], w: usize, p: &WtaParams) -> (Vec<f32>, Vec<f32>) {
         let (nd, np) = (p.nd, p.np);
-        let mut pad = V::splat(0);
-        for i in 0..LANES {
-            if np - LANES + i >= nd {
-                pad.0[i] = u16::MAX;
-            }
-        }
+        // All ones in the lanes nd..np of the last chunk.
+        let pad = L::iota((np - LANES) as u16).lt(L::splat(nd as u16)).eq(L::splat(0));
         let mut disp = vec![f32::INFINITY; w];
         let mut conf = vec![0f32; w];
         let mut ks = vec![u16::MAX; w];
@@ -90,22 +88,34 @@ simd_fn! {
         let len = if check { 3 * w + 3 * np } else { 0 };
         let mut rcost = vec![u16::MAX; len];
         let mut rk = vec![0u16; len];
+        if check {
+            // Left pixel x updates the right winners at j0(x) + 0..np, and j0 falls by
+            // one per pixel: in plain order every load would overlap the previous
+            // pixel's stores shifted by one lane, which defeats store forwarding and
+            // stalls. In the order x = r, r + 16, r + 32, … the overlaps are whole
+            // chunks. Ties go to whichever pixel comes first in this order.
+            for r in 0..LANES.min(w) {
+                for x in (r..w).step_by(LANES) {
+                    let sx = &s[x * np..(x + 1) * np];
+                    let j0 = (off as i64 + w as i64 - 1 - x as i64 + p.min_disp as i64) as usize;
+                    for o in (0..np / LANES).map(|c| c * LANES) {
+                        let mut v = L::load(sx, o);
+                        if o == np - LANES {
+                            v = v.or(pad);
+                        }
+                        let rc = L::load(&rcost, j0 + o);
+                        let better = v.lt(rc);
+                        rc.min(v).store(&mut rcost, j0 + o);
+                        L::load(&rk, j0 + o)
+                            .select(better, L::iota(o as u16))
+                            .store(&mut rk, j0 + o);
+                    }
+                }
+            }
+        }
         for x in 0..w {
             let sx = &s[x * np..(x + 1) * np];
             let (k, best, second) = best_two(sx, pad, nd);
-            if check {
-                let j0 = (off as i64 + w as i64 - 1 - x as i64 + p.min_disp as i64) as usize;
-                for o in (0..np).step_by(LANES) {
-                    let mut v = V::load(sx, o);
-                    if o == np - LANES {
-                        v = v.or(pad);
-                    }
-                    let rc = V::load(&rcost, j0 + o);
-                    let better = v.lt(rc);
-                    rc.min(v).store(&mut rcost, j0 + o);
-                    V::load(&rk, j0 + o).select(better, V::iota(o as u16)).store(&mut rk, j0 + o);
-                }
-            }
             if p.uniqueness_pct > 0
                 && (second as u32) * (100 - p.uniqueness_pct) < (best as u32) * 100
             {
@@ -157,6 +167,9 @@ simd_fn! {
 
 /// The clean-up common to both methods: speckle filter, then the optional fill.
 pub(crate) fn finish(map: &mut DisparityMap, opts: &DenseOptions) {
+    if opts.median {
+        median3(map);
+    }
     if opts.speckle_size > 0 {
         filter_speckles(map, opts.speckle_size, opts.speckle_range);
     }
@@ -168,6 +181,68 @@ pub(crate) fn finish(map: &mut DisparityMap, opts: &DenseOptions) {
             }
         }
         // confidences of filled pixels were already 0 (they were invalid)
+    }
+}
+
+/// 3×3 median of the disparities, invalid ones counted as `+∞`; pixels that were
+/// invalid stay invalid, and a valid pixel whose median is `+∞` (5 or more invalid
+/// neighbours) keeps its value. Removes isolated outliers and smooths the integer
+/// staircase of slanted surfaces without moving edges.
+///
+/// Exact median of 9 by the column-sort method: sort each column of 3, then the median
+/// is `med3(max of the minima, med3 of the middles, min of the maxima)`; every step is
+/// a `min`/`max` over a row slice, which LLVM vectorises.
+pub(crate) fn median3(map: &mut DisparityMap) {
+    let (w, h) = (map.width, map.height);
+    if w < 3 || h < 3 {
+        return;
+    }
+    let src = map.data.clone();
+    let mut lo = vec![0f32; w + 2];
+    let mut mid = vec![0f32; w + 2];
+    let mut hi = vec![0f32; w + 2];
+    let mut out = vec![0f32; w];
+    for y in 0..h {
+        let r = |dy: i64| {
+            let yy = (y as i64 + dy).clamp(0, h as i64 - 1) as usize;
+            &src[yy * w..(yy + 1) * w]
+        };
+        median_row(r(-1), r(0), r(1), &mut lo, &mut mid, &mut hi, &mut out);
+        let row = &mut map.data[y * w..(y + 1) * w];
+        for (d, &m) in row.iter_mut().zip(&out) {
+            if d.is_finite() && m.is_finite() {
+                *d = m;
+            }
+        }
+    }
+}
+
+simd_fn! {
+    fn median_row(
+        a: &[f32], b: &[f32], c: &[f32],
+        lo: &mut [f32], mid: &mut [f32], hi: &mut [f32], out: &mut [f32],
+    ) {
+        let w = a.len();
+        // Sorted columns, one column of padding (the edge replicated) on each side.
+        for x in 0..w {
+            let (p, q, r) = (a[x], b[x], c[x]);
+            let (l1, h1) = (p.min(q), p.max(q));
+            lo[x + 1] = l1.min(r);
+            let h2 = l1.max(r);
+            mid[x + 1] = h1.min(h2);
+            hi[x + 1] = h1.max(h2);
+        }
+        for v in [&mut *lo, &mut *mid, &mut *hi] {
+            v[0] = v[1];
+            v[w + 1] = v[w];
+        }
+        let med3 = |p: f32, q: f32, r: f32| p.min(q).max(p.max(q).min(r));
+        for x in 0..w {
+            let l = lo[x].max(lo[x + 1]).max(lo[x + 2]);
+            let m = med3(mid[x], mid[x + 1], mid[x + 2]);
+            let u = hi[x].min(hi[x + 1]).min(hi[x + 2]);
+            out[x] = med3(l, m, u);
+        }
     }
 }
 
@@ -262,6 +337,7 @@ mod tests {
 
     #[test]
     fn best_two_skips_the_neighbours() {
+        use super::super::simd::V;
         let pad = |nd: usize| {
             let mut p = V::splat(0);
             for i in 0..LANES {
@@ -284,6 +360,57 @@ mod tests {
         s[3] = 2;
         assert_eq!(best_two(&s, pad(32), 32), (20, 0, 2));
         assert_eq!(best_two(&[5u16; 16], pad(2), 2), (0, 5, u16::MAX));
+    }
+
+    #[test]
+    fn median_of_nine() {
+        let (w, h) = (5, 4);
+        let mut data: Vec<f32> = (0..w * h).map(|i| (i % w) as f32).collect();
+        data[2 * w + 2] = 50.0; // an outlier on a ramp
+        data[w + 1] = f32::INFINITY; // a hole stays a hole
+        let mut map = DisparityMap {
+            width: w,
+            height: h,
+            data,
+            confidence: vec![1.0; w * h],
+        };
+        median3(&mut map);
+        assert_eq!(
+            map.get(2, 2),
+            2.0,
+            "the outlier takes its neighbours' value"
+        );
+        assert!(map.get(1, 1).is_infinite());
+        assert_eq!(map.get(3, 2), 3.0, "the ramp is kept");
+        assert_eq!(map.get(0, 0), 0.0, "edges replicate");
+        // brute force on every pixel of a pseudo-random map
+        let mut s = 7u32;
+        let data: Vec<f32> = (0..w * h)
+            .map(|_| {
+                s = s.wrapping_mul(1103515245).wrapping_add(12345);
+                ((s >> 16) % 9) as f32
+            })
+            .collect();
+        let mut map = DisparityMap {
+            width: w,
+            height: h,
+            data: data.clone(),
+            confidence: vec![0.0; w * h],
+        };
+        median3(&mut map);
+        for y in 0..h {
+            for x in 0..w {
+                let mut v: Vec<f32> = (0..9)
+                    .map(|i| {
+                        let xx = (x as i64 + i % 3 - 1).clamp(0, w as i64 - 1) as usize;
+                        let yy = (y as i64 + i / 3 - 1).clamp(0, h as i64 - 1) as usize;
+                        data[yy * w + xx]
+                    })
+                    .collect();
+                v.sort_by(f32::total_cmp);
+                assert_eq!(map.get(x, y), v[4], "({x}, {y})");
+            }
+        }
     }
 
     #[test]

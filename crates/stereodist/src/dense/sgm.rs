@@ -5,7 +5,7 @@
 //! right to left, with the four opposite paths. Every path at pixel `p` needs only
 //! `p`'s predecessor along it, which the walk has already visited, so each pass keeps
 //! just one row of path costs per direction. Both passes add into one `u16` volume
-//! `S[y][x][d]`, row by row under a per-row lock; on 2 cores each pass has its own
+//! `S[y][x][d]`, row by row under a per-row lock (the first visit writes, the second adds); on 2 cores each pass has its own
 //! core and the locks only meet around the middle row. The pass that completes a
 //! row (the second to visit it) takes the winner at once, while the row is in cache,
 //! and frees it.
@@ -16,7 +16,7 @@
 
 use super::cost::CostSource;
 use super::post::{wta_row, WtaParams};
-use super::simd::{simd_fn, LANES, V};
+use super::simd::{lanes_fn, Lanes, LANES};
 use super::{DenseOptions, DisparityMap, Paths};
 use std::sync::Mutex;
 
@@ -25,20 +25,30 @@ use std::sync::Mutex;
 const SENTINEL: u16 = 0x3fff;
 
 /// One row of the aggregated volume and its outcome.
-struct Row {
-    /// `S[x·D + k]`; allocated on the first visit, freed after the second.
-    s: Vec<u16>,
+struct Row<'a> {
+    /// `S[x·np + k]`, a slice of the caller's volume.
+    s: &'a mut [u16],
     visits: u8,
     disp: Vec<f32>,
     conf: Vec<f32>,
 }
 
-pub(crate) fn run(costs: &CostSource, img: &[u8], opts: &DenseOptions) -> DisparityMap {
-    let (w, h) = (costs.w, costs.h);
-    let rows: Vec<Mutex<Row>> = (0..h)
-        .map(|_| {
+/// SGM into `volume`, which is resized to `W·H·np` and kept by the caller so that
+/// repeated calls do not fault in fresh pages (about a third of the time otherwise).
+pub(crate) fn run(
+    costs: &CostSource,
+    img: &[u8],
+    opts: &DenseOptions,
+    volume: &mut Vec<u16>,
+) -> DisparityMap {
+    let (w, h, np) = (costs.w, costs.h, costs.np);
+    // Never read before written: the first pass to visit a row writes, the second adds.
+    volume.resize(w * h * np, 0);
+    let rows: Vec<Mutex<Row>> = volume
+        .chunks_exact_mut(w * np)
+        .map(|s| {
             Mutex::new(Row {
-                s: Vec::new(),
+                s,
                 visits: 0,
                 disp: Vec::new(),
                 conf: Vec::new(),
@@ -48,7 +58,6 @@ pub(crate) fn run(costs: &CostSource, img: &[u8], opts: &DenseOptions) -> Dispar
     let p2_lut = p2_table(opts);
     let wta = WtaParams::new(opts, costs.min_disp, costs.nd);
     let pass = |down: bool| {
-        let np = costs.np;
         let mut bufs = PassBuffers::new(w, np);
         let mut crow = costs.new_row(SENTINEL);
         for i in 0..h {
@@ -62,12 +71,10 @@ pub(crate) fn run(costs: &CostSource, img: &[u8], opts: &DenseOptions) -> Dispar
                 cur_img
             };
             let mut row = rows[y].lock().unwrap_or_else(|e| e.into_inner());
-            if row.s.is_empty() {
-                row.s = vec![0u16; w * np];
-            }
+            let row = &mut *row;
             aggregate_row(
                 &crow,
-                &mut row.s,
+                row.s,
                 cur_img,
                 prev_img,
                 &mut bufs,
@@ -75,15 +82,14 @@ pub(crate) fn run(costs: &CostSource, img: &[u8], opts: &DenseOptions) -> Dispar
                 opts.p1,
                 opts.paths == Paths::Eight,
                 !down,
+                row.visits == 0,
             );
             bufs.swap();
             row.visits += 1;
             if row.visits == 2 {
-                let row = &mut *row;
-                let (disp, conf) = wta_row(&row.s, w, &wta);
+                let (disp, conf) = wta_row(row.s, w, &wta);
                 row.disp = disp;
                 row.conf = conf;
-                row.s = Vec::new();
             }
         }
     };
@@ -167,7 +173,7 @@ impl PassBuffers {
 /// the subtraction does not wrap; real lanes stay ≤ 62 + P2 and 8 of them fit in
 /// `acc`, whose padding lanes (cost `SENTINEL`) saturate.
 #[inline(always)]
-fn pixel<const N: usize>(
+fn pixel<L: Lanes, const N: usize>(
     c: &[u16],
     acc: &mut [u16],
     prev: [&[u16]; N],
@@ -175,18 +181,19 @@ fn pixel<const N: usize>(
     p2: [u16; N],
     p1: u16,
     cur: [&mut [u16]; N],
+    first: bool,
 ) -> [u16; N] {
     let np = c.len();
     let [c0, c1, c2, c3] = pad4(cur);
-    let p1 = V::splat(p1);
-    let pm = |n: usize| V::splat(pmin[n % N]);
-    let lim = |n: usize| V::splat(pmin[n % N] + p2[n % N]);
+    let p1 = L::splat(p1);
+    let pm = |n: usize| L::splat(pmin[n % N]);
+    let lim = |n: usize| L::splat(pmin[n % N] + p2[n % N]);
     let (pm0, pm1, pm2, pm3) = (pm(0), pm(1), pm(2), pm(3));
     let (l0, l1, l2, l3) = (lim(0), lim(1), lim(2), lim(3));
-    let mut m = [V::splat(u16::MAX); 4];
-    for o in (0..np).step_by(LANES) {
-        let cv = V::load(c, o);
-        let mut a = V::load(acc, o);
+    let mut m = [L::splat(u16::MAX); 4];
+    for o in (0..np / LANES).map(|c| c * LANES) {
+        let cv = L::load(c, o);
+        let mut a = if first { L::splat(0) } else { L::load(acc, o) };
         // Written out per direction (not a loop over `n`) so that the sums and minima
         // stay in registers.
         let l = lane_step(cv, prev[0], o, pm0, l0, p1, c0);
@@ -226,20 +233,28 @@ fn pad4<const N: usize>(cur: [&mut [u16]; N]) -> [&mut [u16]; 4] {
 
 /// One chunk of `LANES` disparities of one path; see [`pixel`] for the bounds.
 #[inline(always)]
-fn lane_step(cv: V, prev: &[u16], o: usize, pmin: V, lim: V, p1: V, cur: &mut [u16]) -> V {
-    let lower = V::load(prev, o);
-    let same = V::load(prev, o + 1);
-    let upper = V::load(prev, o + 2);
+fn lane_step<L: Lanes>(
+    cv: L,
+    prev: &[u16],
+    o: usize,
+    pmin: L,
+    lim: L,
+    p1: L,
+    cur: &mut [u16],
+) -> L {
+    let lower = L::load(prev, o);
+    let same = L::load(prev, o + 1);
+    let upper = L::load(prev, o + 2);
     let v = same.min(lower.add(p1)).min(upper.add(p1)).min(lim);
     let l = cv.add(v).sub(pmin);
     l.store(cur, o + 1);
     l
 }
 
-simd_fn! {
+lanes_fn! {
     /// Aggregates one row of one pass into `s`. `reverse`: the pass walks right to
     /// left (and, by the caller, bottom to top).
-    fn aggregate_row(
+    fn aggregate_row<L>(
         crow: &[u16],
         s: &mut [u16],
         img: &[u8],
@@ -249,6 +264,7 @@ simd_fn! {
         p1: u16,
         eight: bool,
         reverse: bool,
+        first: bool,
     ) {
         let w = img.len();
         let np = bufs.np;
@@ -275,7 +291,7 @@ simd_fn! {
             };
             let cx = (x + 1) * stride..(x + 2) * stride;
             if eight {
-                let m = pixel::<4>(
+                let m = pixel::<L, 4>(
                     c,
                     acc,
                     [
@@ -293,13 +309,14 @@ simd_fn! {
                         &mut cur1[cx.clone()],
                         &mut cur2[cx],
                     ],
+                    first,
                 );
                 h_min = m[0];
                 cur_min[0][x + 1] = m[1];
                 cur_min[1][x + 1] = m[2];
                 cur_min[2][x + 1] = m[3];
             } else {
-                let m = pixel::<2>(
+                let m = pixel::<L, 2>(
                     c,
                     acc,
                     [&h_prev[..], &prev1[(x + 1) * stride..(x + 2) * stride]],
@@ -307,6 +324,7 @@ simd_fn! {
                     [p2h, p2v(1)],
                     p1,
                     [&mut h_cur[..], &mut cur1[cx]],
+                    first,
                 );
                 h_min = m[0];
                 cur_min[1][x + 1] = m[1];

@@ -2,7 +2,10 @@
 //! truth pixels, with the figures printed for the closing notes.
 
 use crate::common::{data_dir, Rng};
-use stereodist::{load_case, match_point, LeftPx, MatchOptions, Status};
+use stereodist::{
+    load_case, measure_points, CameraSource, FocalSpec, LeftPx, Length, MeasureOptions, Method,
+    Rig, Status,
+};
 
 pub struct PointStats {
     pub count: usize,
@@ -27,10 +30,8 @@ fn percentile(sorted: &[f64], p: f64) -> f64 {
 /// The same pixel selection as `peer_opencv.py points` (a border of half the 15 px
 /// window and `max_disp` on the left), seeded.
 pub fn evaluate_points(spec: &str, count: usize, seed: u64, max_disp: usize) -> PointStats {
-    let opts = MatchOptions {
-        max_disp: max_disp as i32,
-        ..MatchOptions::default()
-    };
+    let mut opts = MeasureOptions::default();
+    opts.matching.max_disp = max_disp as i32;
     evaluate_points_with(spec, count, seed, max_disp, &opts)
 }
 
@@ -39,7 +40,7 @@ pub fn evaluate_points_with(
     count: usize,
     seed: u64,
     max_disp: usize,
-    opts: &MatchOptions,
+    opts: &MeasureOptions,
 ) -> PointStats {
     let case = load_case(spec).unwrap_or_else(|e| panic!("{spec}: {e}"));
     let (w, h) = (case.width, case.height);
@@ -55,20 +56,28 @@ pub fn evaluate_points_with(
         })
         .collect();
     let mut rng = Rng(seed);
+    let picks: Vec<usize> = (0..count)
+        .map(|_| candidates[rng.below(candidates.len())])
+        .collect();
+    let points: Vec<LeftPx> = picks
+        .iter()
+        .map(|&i| LeftPx::new((i % w) as f64, (i / w) as f64))
+        .collect();
+    // The disparity is what is scored, so any rig of the right size will do.
+    let rig = Rig::parallel(
+        w,
+        h,
+        FocalSpec::Pixels(1000.0),
+        Length::from_m(0.1),
+        CameraSource("test".into()),
+    )
+    .unwrap();
+    let ms = measure_points(&case.left, &case.right, &rig, &points, opts).unwrap();
     let mut errs_ok = Vec::new();
     let mut errs_all = Vec::new();
     let mut gross_ok = 0;
     let mut statuses: Vec<(Status, usize)> = Vec::new();
-    for _ in 0..count {
-        let i = candidates[rng.below(candidates.len())];
-        let (x, y) = (i % w, i / w);
-        let m = match_point(
-            &case.left,
-            &case.right,
-            LeftPx::new(x as f64, y as f64),
-            opts,
-        )
-        .unwrap();
+    for (m, &i) in ms.iter().zip(&picks) {
         match statuses.iter_mut().find(|(s, _)| *s == m.status) {
             Some((_, n)) => *n += 1,
             None => statuses.push((m.status, 1)),
@@ -98,8 +107,12 @@ pub fn evaluate_points_with(
 }
 
 fn report(name: &str, s: &PointStats) {
+    report_as(name, "auto", s)
+}
+
+fn report_as(name: &str, method: &str, s: &PointStats) {
     println!(
-        "{name}: points {} ok {:.1} % | ok: median {:.3} px p90 {:.3} px gross(>3px) {:.2} % | all: median {:.3} px | {:?}",
+        "{name} [{method}]: points {} ok {:.1} % | ok: median {:.3} px p90 {:.3} px gross(>3px) {:.2} % | all: median {:.3} px | {:?}",
         s.count,
         100.0 * s.ok_share,
         s.median_abs_err_ok,
@@ -160,6 +173,37 @@ fn kitti_points() {
     }
 }
 
-const KITTI_MIN_OK: f64 = 0.63;
-const KITTI_MAX_GROSS: f64 = 0.085;
+const KITTI_MIN_OK: f64 = 0.65;
+const KITTI_MAX_GROSS: f64 = 0.05;
 const KITTI_MAX_MEDIAN: f64 = 0.70;
+
+/// The window matcher alone, for the record: what the dense cross-check adds.
+#[test]
+fn window_alone_on_real_points() {
+    let Some(dir) = data_dir() else { return };
+    let mut opts = MeasureOptions {
+        method: Method::Window,
+        ..MeasureOptions::default()
+    };
+    opts.matching.max_disp = 128;
+    let moto = evaluate_points_with(
+        dir.join("middlebury/2014Q/Motorcycle").to_str().unwrap(),
+        300,
+        1,
+        128,
+        &opts,
+    );
+    report_as("motorcycle", "window", &moto);
+    let spec = format!(
+        "KITTI:{}:000000_10",
+        dir.join("kitti/2015/training").display()
+    );
+    let kitti = evaluate_points_with(&spec, 300, 1, 128, &opts);
+    report_as("kitti 000000_10", "window", &kitti);
+    assert!(
+        moto.median_abs_err_ok <= 0.24 && moto.gross_share_ok <= 0.06,
+        "{:?}",
+        (moto.median_abs_err_ok, moto.gross_share_ok)
+    );
+    assert!(kitti.gross_share_ok <= 0.09, "{}", kitti.gross_share_ok);
+}
