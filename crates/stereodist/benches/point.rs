@@ -27,7 +27,7 @@ fn pair(width: usize, height: usize, d: f64) -> (GrayImage, GrayImage) {
                 a.cos() / period,
                 a.sin() / period,
                 5.0 + 8.0 * next(),
-                6.283 * next(),
+                std::f64::consts::TAU * next(),
             )
         })
         .collect();

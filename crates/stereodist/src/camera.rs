@@ -81,7 +81,7 @@ impl FocalSpec {
                 focal,
                 sensor_width,
             } => {
-                if !(sensor_width.m() > 0.0) {
+                if sensor_width.m().is_nan() || sensor_width.m() <= 0.0 {
                     return Err(Error::invalid(
                         "sensor width",
                         format!("must be > 0, found {} mm", sensor_width.mm()),

@@ -121,12 +121,12 @@ pub fn worst_error(
     };
     for r in readings
         .iter()
-        .filter(|r| baseline_m.map_or(true, |b| (r.baseline_m - b).abs() < 1e-6))
+        .filter(|r| baseline_m.is_none_or(|b| (r.baseline_m - b).abs() < 1e-6))
     {
         w.count += 1;
         match r.error_pct(method) {
             None => w.missing += 1,
-            Some(e) if w.max_abs_error_pct.map_or(true, |m| e.abs() > m) => {
+            Some(e) if w.max_abs_error_pct.is_none_or(|m| e.abs() > m) => {
                 w.max_abs_error_pct = Some(e.abs());
                 w.worst_baseline_m = Some(r.baseline_m);
                 w.worst_label = Some(r.label.clone());

@@ -506,19 +506,40 @@ fn support_weights(img: &GrayImage, x: usize, y: usize, h: usize) -> Vec<f32> {
 /// `(x0, y0)`; neighbours outside the picture are clamped to its edge.
 fn census_block(img: &GrayImage, x0: usize, y0: usize, cols: usize, rows: usize) -> Vec<u32> {
     let (w, h) = (img.width() as isize, img.height() as isize);
-    let at = |x: isize, y: isize| img.get(x.clamp(0, w - 1) as usize, y.clamp(0, h - 1) as usize);
+    let clamped = |x: isize, y: isize| img.get(x.clamp(0, w - 1) as usize, y.clamp(0, h - 1) as usize);
     let mut out = Vec::with_capacity(cols * rows);
     for r in 0..rows as isize {
+        let y = y0 as isize + r;
+        let interior_rows = y >= 2 && y + 2 < h;
+        let near: Option<[&[f32]; 5]> =
+            interior_rows.then(|| std::array::from_fn(|k| img.row((y + k as isize - 2) as usize)));
         for c in 0..cols as isize {
-            let (x, y) = (x0 as isize + c, y0 as isize + r);
-            let centre = at(x, y);
+            let x = x0 as isize + c;
             let mut bits = 0u32;
-            for dy in -2..=2 {
-                for dx in -2..=2 {
-                    if dx == 0 && dy == 0 {
-                        continue;
+            match near {
+                // The common case, without clamping: slices of the five rows.
+                Some(rows5) if x >= 2 && x + 2 < w => {
+                    let xu = x as usize;
+                    let centre = rows5[2][xu];
+                    for row in &rows5 {
+                        for &v in &row[xu - 2..=xu + 2] {
+                            bits = (bits << 1) | (v < centre) as u32;
+                        }
                     }
-                    bits = (bits << 1) | (at(x + dx, y + dy) < centre) as u32;
+                    // 25 comparisons were shifted in, the centre's among them (bit 12,
+                    // counting from the last): remove it to keep 24 bits.
+                    bits = ((bits >> 13) << 12) | (bits & 0xFFF);
+                }
+                _ => {
+                    let centre = clamped(x, y);
+                    for dy in -2..=2 {
+                        for dx in -2..=2 {
+                            if dx == 0 && dy == 0 {
+                                continue;
+                            }
+                            bits = (bits << 1) | (clamped(x + dx, y + dy) < centre) as u32;
+                        }
+                    }
                 }
             }
             out.push(bits);
@@ -862,7 +883,14 @@ impl Probe<'_> {
     fn vertical(&self, dys: &[i32], d_lo: i32, d_hi: i32, aligned: RowSearch) -> RowSearch {
         let c0 = aligned.curve[aligned.best];
         let needed = c0 * limits::VERTICAL_GAIN;
-        let good = self.cost == Cost::Zncc && c0 < 0.1;
+        // "Matches well": a cost a correct match on a textured window stays below.
+        let good = c0
+            < match self.cost {
+                Cost::Zncc => 0.1,
+                Cost::Census => 2.0,
+                Cost::Sad => 4.0,
+                Cost::Ssd => 25.0,
+            };
         let mut best = aligned;
         let mut best_cost = needed;
         if !good {
@@ -1104,7 +1132,7 @@ fn cubic(row: &[f32], x: f64) -> (f64, f64) {
 /// convolution. Fitting the intensities instead of a parabola through three costs
 /// removes the bias towards integer disparities (pixel-locking). The disparity's
 /// standard deviation follows from the residual and the normal equations.
-#[allow(clippy::too_many_arguments)]
+#[allow(clippy::too_many_arguments, clippy::needless_range_loop)]
 fn fit_shift(
     left: &GrayImage,
     right: &GrayImage,
@@ -1184,6 +1212,7 @@ fn fit_shift(
 }
 
 /// Solves a small symmetric positive system by Gaussian elimination with partial pivoting.
+#[allow(clippy::needless_range_loop)]
 fn solve<const N: usize>(mut m: [[f64; N]; N], mut r: [f64; N]) -> Option<[f64; N]> {
     let scale = (0..N)
         .map(|i| m[i][i].abs())
@@ -1215,6 +1244,27 @@ fn solve<const N: usize>(mut m: [[f64; N]; N], mut r: [f64; N]) -> Option<[f64; 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn census_fast_path_equals_the_definition() {
+        let img = GrayImage::from_fn(20, 12, |x, y| ((x * 37 + y * 91) % 23) as f32);
+        let fast = census_block(&img, 0, 0, 20, 12);
+        let (w, h) = (20isize, 12isize);
+        for y in 0..h {
+            for x in 0..w {
+                let at = |x: isize, y: isize| img.get(x.clamp(0, w - 1) as usize, y.clamp(0, h - 1) as usize);
+                let mut bits = 0u32;
+                for dy in -2..=2 {
+                    for dx in -2..=2 {
+                        if dx != 0 || dy != 0 {
+                            bits = (bits << 1) | (at(x + dx, y + dy) < at(x, y)) as u32;
+                        }
+                    }
+                }
+                assert_eq!(fast[(y * w + x) as usize], bits, "({x}, {y})");
+            }
+        }
+    }
 
     #[test]
     fn subpixel_fits_find_the_vertex() {
@@ -1266,7 +1316,7 @@ mod tests {
                     angle.cos() / period,
                     angle.sin() / period,
                     amp,
-                    6.283 * next(),
+                    std::f64::consts::TAU * next(),
                 )
             })
             .collect();

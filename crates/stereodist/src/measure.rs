@@ -207,7 +207,7 @@ pub fn measure_points(
             .collect()),
         Method::Auto => {
             let max_disp = opts.matching.max_disp.min(left.width() as i32 - 1);
-            let range = DenseOptions::with_range(opts.matching.min_disp, max_disp);
+            let range = DenseOptions { min_disp: opts.matching.min_disp, max_disp, ..DenseOptions::default() };
             let cells = left.width() as u64
                 * left.height() as u64
                 * (max_disp - opts.matching.min_disp + 1) as u64;
@@ -375,9 +375,10 @@ fn decide(
                 format!("the window match alone was {}; the dense map's value, refined by the window's fit, is used", status.name()),
             )
         }
+        (Status::Border, _, _) => (window_name.to_string(), String::new()),
         _ => (
             window_name.to_string(),
-            "the dense map does not help here".to_string(),
+            "the dense map has no reliable value here either".to_string(),
         ),
     };
     let mut out = to_measurement(rig, p, m, false, method);

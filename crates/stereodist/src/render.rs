@@ -1144,7 +1144,7 @@ impl PreparedTexture {
             PreparedTexture::Flat(g) => g * rays.len() as f32,
             PreparedTexture::Noise(n) => n.eval_sum(rays, scratch),
             PreparedTexture::MarkerBoard { frame_m, panel, .. }
-                if half.map_or(true, |(hu, hv)| {
+                if half.is_none_or(|(hu, hv)| {
                     rays.iter().all(|r| {
                         (hu - r.s.abs()).min(hv - r.t.abs()) - frame_m >= 0.5 * r.footprint_m
                     })
@@ -1366,7 +1366,7 @@ impl<'a> Camera<'a> {
             .filter(|&i| {
                 self.facing[i as usize]
                     .bbox
-                    .map_or(true, |bb| bb[3] >= lo - pad && bb[2] <= hi + pad)
+                    .is_none_or(|bb| bb[3] >= lo - pad && bb[2] <= hi + pad)
             })
             .collect()
     }
@@ -1524,7 +1524,7 @@ fn render_camera(scene: &Prepared, opts: &RenderOptions, shot: &Shot) -> GrayIma
                     + cam.k1.abs() / (cam.f * cam.f);
                 near.clear();
                 near.extend(cands.iter().copied().filter(|&i| {
-                    cam.facing[i as usize].bbox.map_or(true, |bb| {
+                    cam.facing[i as usize].bbox.is_none_or(|bb| {
                         bb[1] >= a_lo - pad
                             && bb[0] <= a_hi + pad
                             && bb[3] >= b_lo - pad
