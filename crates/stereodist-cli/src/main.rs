@@ -1,6 +1,7 @@
 //! The `stereodist` command: a thin layer of subcommands over the library.
 
 mod demo;
+mod depth;
 mod eval;
 mod measure;
 mod output;
@@ -27,6 +28,8 @@ enum Command {
     Demo(demo::DemoArgs),
     /// Measure the distance of points picked in the left picture.
     Measure(measure::MeasureArgs),
+    /// Dense depth of the whole picture: disparity and depth maps, pictures, point cloud.
+    Depth(depth::DepthArgs),
     /// Score dense disparity (SGM, BM) against ground truth, as peer_opencv.py dense.
     Eval(eval::EvalArgs),
 }
@@ -36,6 +39,7 @@ fn main() -> ExitCode {
     let result = match cli.command {
         Command::Demo(a) => demo::run(a),
         Command::Measure(a) => measure::run(a),
+        Command::Depth(a) => depth::run(a),
         Command::Eval(a) => eval::run(a),
     };
     match result {

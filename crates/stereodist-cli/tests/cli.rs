@@ -906,3 +906,352 @@ fn an_oversized_picture_names_the_pixel_limit() {
         &["huge.png", "20000x20000", "200 MP"],
     );
 }
+
+// ---------------------------------------------------------------------------
+// depth
+// ---------------------------------------------------------------------------
+
+const DEPTH_FILES: [&str; 6] = [
+    "disparity.pfm",
+    "depth.pfm",
+    "depth.png",
+    "disparity.png",
+    "depth_color.png",
+    "confidence.png",
+];
+
+/// Names in `dir` (none if it does not exist).
+fn listing(dir: &Path) -> Vec<String> {
+    std::fs::read_dir(dir)
+        .map(|r| {
+            r.flatten()
+                .map(|e| e.file_name().to_string_lossy().into_owned())
+                .collect()
+        })
+        .unwrap_or_default()
+}
+
+/// The value of a `name: value` summary line.
+fn summary_value<'a>(stdout: &'a str, name: &str) -> &'a str {
+    stdout
+        .lines()
+        .find_map(|l| l.strip_prefix(&format!("{name}: ")))
+        .unwrap_or_else(|| panic!("no '{name}:' line in: {stdout}"))
+}
+
+/// `depth.png` read with the image crate, independently of the library's reader.
+fn depth_png_mm(path: &Path) -> image::ImageBuffer<image::Luma<u16>, Vec<u16>> {
+    let img = image::open(path).unwrap();
+    assert_eq!(
+        img.color(),
+        image::ColorType::L16,
+        "depth.png is 16-bit grey"
+    );
+    img.into_luma16()
+}
+
+#[test]
+fn depth_on_the_demo_writes_every_file_with_the_markers_at_their_depth() {
+    let d = demo();
+    let dir = TempDir::new("depth-demo");
+    let out = dir.path("out");
+    let ply = dir.path("cloud.ply");
+    let (l, r) = (d.left(), d.right());
+    let mut args = vec!["depth", l.as_str(), r.as_str()];
+    args.extend(CAMERA);
+    args.extend([
+        "--max-disp",
+        "72",
+        "-o",
+        path_str(&out),
+        "--ply",
+        path_str(&ply),
+    ]);
+    let run = stereodist(&args);
+    let (stdout, stderr) = (text(&run.stdout), text(&run.stderr));
+    assert!(run.status.success(), "{stderr}");
+    // stderr is a pipe here: no progress, nothing at all.
+    assert!(stderr.is_empty(), "progress printed to a pipe: {stderr}");
+
+    assert_eq!(
+        summary_value(&stdout, "size"),
+        format!("{DEMO_WIDTH}x{DEMO_HEIGHT} px")
+    );
+    assert!(summary_value(&stdout, "method")
+        .starts_with("sgm (census, 8 paths), disparities 0..=72 px"));
+    assert!(
+        summary_value(&stdout, "camera").contains("focal 1715.6 px"),
+        "{stdout}"
+    );
+    let valid = summary_value(&stdout, "valid");
+    let pct: f64 = valid
+        .split(['(', '%'])
+        .nth(1)
+        .and_then(|p| p.trim().parse().ok())
+        .unwrap_or_else(|| panic!("{valid}"));
+    assert!(pct > 30.0 && pct <= 100.0, "{valid}");
+    assert!(summary_value(&stdout, "depth").ends_with("within the 65.535 m of depth.png)"));
+    assert!(
+        summary_value(&stdout, "time").contains("s matching"),
+        "{stdout}"
+    );
+    for f in DEPTH_FILES {
+        assert!(out.join(f).is_file(), "{f} not written");
+        assert!(
+            stdout.contains(path_str(&out.join(f))),
+            "{f} not listed: {stdout}"
+        );
+    }
+    let names = listing(&out);
+    assert_eq!(names.len(), DEPTH_FILES.len(), "{names:?}");
+    assert!(!listing(&dir.0)
+        .iter()
+        .any(|n| n.contains(".tmp") || n.contains("write-test")));
+
+    // The markers: near ones within 2 % at their centre pixel, every one within 5 %
+    // (at B = 0.2 m the 60 m board is 5.7 px of disparity: 0.2 px is 3.5 %).
+    let mm = depth_png_mm(&out.join("depth.png"));
+    assert_eq!(
+        (mm.width() as usize, mm.height() as usize),
+        (DEMO_WIDTH, DEMO_HEIGHT)
+    );
+    for m in markers() {
+        let (x, y) = (m.left_px.0 as u32, m.left_px.1 as u32);
+        let z = mm.get_pixel(x, y).0[0] as f64 / 1000.0;
+        assert!(z > 0.0, "{}: no depth at the marker centre", m.label);
+        let pct = if m.distance_m <= 20.0 { 2.0 } else { 5.0 };
+        assert!(
+            within_pct(z, m.distance_m, pct),
+            "{}: depth.png says {z} m",
+            m.label
+        );
+    }
+    // Invalid pixels are 0 in depth.png and inf in disparity.pfm, and agree.
+    let (w, _, disp) = stereodist::read_pfm(&out.join("disparity.pfm")).unwrap();
+    let zeros = mm.as_raw().iter().filter(|&&v| v == 0).count();
+    let invalid = disp.iter().filter(|d| !d.is_finite()).count();
+    assert!(zeros >= invalid && invalid > 0, "{zeros} {invalid}");
+    for (i, d) in disp.iter().enumerate().step_by(97) {
+        if !d.is_finite() {
+            assert_eq!(mm.as_raw()[i], 0, "pixel ({}, {})", i % w, i / w);
+        }
+    }
+
+    // The point cloud: as many points as the summary says, a header MeshLab reads.
+    let n: usize = summary_value(&stdout, "point cloud")
+        .split_whitespace()
+        .next()
+        .and_then(|n| n.parse().ok())
+        .unwrap_or_else(|| panic!("{stdout}"));
+    let cloud = stereodist::read_ply(&ply).unwrap();
+    assert_eq!(cloud.points.len(), n);
+    assert!(n > 100_000, "{n}");
+    let bytes = std::fs::read(&ply).unwrap();
+    assert!(bytes.starts_with(b"ply\nformat binary_little_endian 1.0\n"));
+    // Every point in front of the camera, grey colours (the demo is grey).
+    assert!(cloud.points.iter().all(|p| p[2] > 0.0));
+    assert!(cloud.colors.iter().all(|c| c[0] == c[1] && c[1] == c[2]));
+}
+
+#[test]
+fn depth_with_bm_fill_and_four_paths_on_a_small_pair() {
+    let dir = TempDir::new("depth-small");
+    let (l, r) = small_pair(&dir); // the right view is the left shifted by 5 px
+    for (method, extra) in [("bm", "--fill"), ("sgm", "--fill")] {
+        let out = dir.path(&format!("out-{method}"));
+        let mut args = vec![
+            "depth",
+            &l,
+            &r,
+            "--baseline",
+            "0.2m",
+            "--focal-px",
+            "100",
+            "--method",
+            method,
+            "--max-disp",
+            "16",
+            "-o",
+            path_str(&out),
+            extra,
+        ];
+        if method == "sgm" {
+            args.extend(["--paths", "4"]);
+        }
+        let stdout = ok(&args);
+        assert!(
+            summary_value(&stdout, "method").starts_with(method),
+            "{stdout}"
+        );
+        assert!(
+            summary_value(&stdout, "method").ends_with("holes filled"),
+            "{stdout}"
+        );
+        // Z = f·B/d = 100 px · 0.2 m / 5 px = 4 m.
+        let mm = depth_png_mm(&out.join("depth.png"));
+        let z = mm.get_pixel(48, 32).0[0] as f64 / 1000.0;
+        assert!(within_pct(z, 4.0, 2.0), "{method}: {z} m");
+        for f in DEPTH_FILES {
+            assert!(out.join(f).is_file(), "{method}: {f}");
+        }
+    }
+}
+
+#[test]
+fn depth_refuses_bad_input_with_one_line_and_writes_nothing() {
+    let dir = TempDir::new("depth-bad");
+    let (l, r) = small_pair(&dir); // 96x64
+    let out = dir.path("out");
+    let o = path_str(&out).to_string();
+    let depth_args = |left: &str, right: &str, extra: &[&str]| -> Vec<String> {
+        let mut v: Vec<String> = [
+            "depth",
+            left,
+            right,
+            "--baseline",
+            "0.2m",
+            "--hfov",
+            "50deg",
+        ]
+        .iter()
+        .map(|s| s.to_string())
+        .collect();
+        v.extend(extra.iter().map(|s| s.to_string()));
+        v
+    };
+    let other = dir.path("other.png");
+    textured(80, 64, 0).save(&other).unwrap();
+    // An empty picture: a PNG whose header says 0 px wide.
+    let empty = dir.path("empty.png");
+    {
+        let mut png = b"\x89PNG\r\n\x1a\n".to_vec();
+        let mut ihdr = Vec::new();
+        ihdr.extend_from_slice(&0u32.to_be_bytes());
+        ihdr.extend_from_slice(&64u32.to_be_bytes());
+        ihdr.extend_from_slice(&[8, 0, 0, 0, 0]);
+        for (kind, data) in [(&b"IHDR"[..], &ihdr[..]), (b"IEND", &[])] {
+            png.extend_from_slice(&(data.len() as u32).to_be_bytes());
+            let mut crc = crc32fast::Hasher::new();
+            crc.update(kind);
+            crc.update(data);
+            png.extend_from_slice(kind);
+            png.extend_from_slice(data);
+            png.extend_from_slice(&crc.finalize().to_be_bytes());
+        }
+        std::fs::write(&empty, png).unwrap();
+    }
+    let zero_bytes = dir.path("zero.png");
+    std::fs::write(&zero_bytes, b"").unwrap();
+    let not_a_dir = dir.path("a-file");
+    std::fs::write(&not_a_dir, b"x").unwrap();
+    let under_file = not_a_dir.join("out");
+
+    let cases: Vec<(Vec<String>, Vec<&str>)> = vec![
+        (
+            depth_args(&l, path_str(&other), &["--max-disp", "16", "-o", &o]),
+            vec!["differ in size", "96x64", "80x64"],
+        ),
+        (
+            depth_args(&l, &r, &["--max-disp", "96", "-o", &o]),
+            vec!["max disparity", "less than the picture width 96"],
+        ),
+        (
+            depth_args(&l, &r, &["--max-disp", "500", "-o", &o]),
+            vec!["max disparity", "width"],
+        ),
+        (
+            depth_args(&l, &r, &["--max-disp", "0", "-o", &o]),
+            vec!["max disparity", "greater than the min disparity 0"],
+        ),
+        (
+            depth_args(&l, &r, &["--max-disp", "8", "--min-disp", "10", "-o", &o]),
+            vec!["greater than the min disparity 10", "found 8"],
+        ),
+        (
+            depth_args(
+                path_str(&empty),
+                path_str(&empty),
+                &["--max-disp", "8", "-o", &o],
+            ),
+            vec!["empty.png"],
+        ),
+        (
+            depth_args(path_str(&zero_bytes), &r, &["--max-disp", "8", "-o", &o]),
+            vec!["zero.png"],
+        ),
+        (
+            depth_args(&l, &r, &["--max-disp", "16", "-o", path_str(&under_file)]),
+            vec!["--out", "a-file", "cannot create"],
+        ),
+        (
+            depth_args(&l, &r, &["--max-disp", "16", "-o", path_str(&not_a_dir)]),
+            vec!["--out", "a-file"],
+        ),
+        (
+            depth_args(
+                &l,
+                &r,
+                &[
+                    "--max-disp",
+                    "16",
+                    "-o",
+                    &o,
+                    "--ply",
+                    path_str(&dir.path("nowhere/c.ply")),
+                ],
+            ),
+            vec!["--ply", "nowhere", "does not exist"],
+        ),
+        (
+            depth_args(&l, &r, &["--max-disp", "16", "-o", &o, "--paths", "6"]),
+            vec!["--paths", "4 or 8"],
+        ),
+        // clap names the missing --max-disp on the next line.
+        (depth_args(&l, &r, &["-o", &o]), vec!["required"]),
+        (
+            depth_args(&l, &r, &["--max-disp", "16", "--method", "fast", "-o", &o]),
+            vec!["--method", "fast"],
+        ),
+    ];
+    for (args, needles) in cases {
+        fails(&refs(&args), &needles);
+        // Refused before anything was written: the output folder holds no file.
+        let left = listing(&out);
+        assert!(left.is_empty(), "{args:?} left {left:?}");
+    }
+    assert_eq!(std::fs::read(&not_a_dir).unwrap(), b"x");
+}
+
+/// A read-only output folder is refused before matching. Skipped where permissions do
+/// not bind (running as root).
+#[cfg(unix)]
+#[test]
+fn depth_refuses_a_read_only_folder() {
+    use std::os::unix::fs::PermissionsExt;
+    let dir = TempDir::new("depth-ro");
+    let (l, r) = small_pair(&dir);
+    let out = dir.path("ro");
+    std::fs::create_dir(&out).unwrap();
+    std::fs::set_permissions(&out, std::fs::Permissions::from_mode(0o555)).unwrap();
+    if std::fs::write(out.join("probe"), b"").is_ok() {
+        eprintln!("notice: permissions do not bind here (root?); skipping");
+        let _ = std::fs::remove_file(out.join("probe"));
+    } else {
+        let args = [
+            "depth",
+            &l,
+            &r,
+            "--baseline",
+            "0.2m",
+            "--hfov",
+            "50deg",
+            "--max-disp",
+            "16",
+            "-o",
+            path_str(&out),
+        ];
+        fails(&args, &["--out", "cannot write there"]);
+        assert!(listing(&out).is_empty());
+    }
+    std::fs::set_permissions(&out, std::fs::Permissions::from_mode(0o755)).unwrap();
+}

@@ -68,6 +68,27 @@ fn point_31px_256disp(bencher: divan::Bencher, cost: Cost) {
     });
 }
 
+/// The peer's setting (`peer_opencv.py points`: 15 px window, 128 disparities), for the
+/// side-by-side time per point; ours still runs every check.
+#[divan::bench]
+fn point_15px_128disp_zncc(bencher: divan::Bencher) {
+    let (l, r) = pair(800, 200, 57.3);
+    let opts = MatchOptions {
+        window: Some(15),
+        max_disp: 128,
+        ..MatchOptions::default()
+    };
+    bencher.bench(|| {
+        match_point(
+            black_box(&l),
+            black_box(&r),
+            LeftPx::new(500.0, 100.0),
+            &opts,
+        )
+        .unwrap()
+    });
+}
+
 /// The default: the window chosen per point.
 #[divan::bench]
 fn point_adaptive_window(bencher: divan::Bencher) {

@@ -92,6 +92,8 @@ pub fn score(disp: &[f32], truth: &[f32], mask: Option<&[bool]>, width: usize) -
             if !known[i] {
                 continue;
             }
+            // Never NaN: the truth is finite here and an invalid estimate gives +∞,
+            // which fails every threshold as the peer's `~(err <= t)` does.
             let g = truth[i] as f64;
             let err = if d[i].is_finite() {
                 (d[i] as f64 - g).abs()
@@ -99,11 +101,11 @@ pub fn score(disp: &[f32], truth: &[f32], mask: Option<&[bool]>, width: usize) -
                 f64::INFINITY
             };
             for (b, t) in bad.iter_mut().zip([1.0, 2.0, 4.0]) {
-                if !(err <= t) {
+                if err > t {
                     *b += 1;
                 }
             }
-            if !(err <= 3.0 || err <= 0.05 * g) {
+            if err > 3.0 && err > 0.05 * g {
                 d1 += 1;
             }
             if err.is_finite() {
@@ -136,31 +138,12 @@ pub fn score(disp: &[f32], truth: &[f32], mask: Option<&[bool]>, width: usize) -
 /// disparities `0 ..= ndisp − 1`), holes left for the scorer's fill.
 pub fn eval_options(case: &Case, method: DenseMethod, ndisp: Option<usize>) -> DenseOptions {
     let nd = ndisp.unwrap_or(case.ndisp).max(2);
-    let mut o = DenseOptions {
-        method,
+    DenseOptions {
         min_disp: 0,
         max_disp: nd as i32 - 1,
         fill: false,
-        ..DenseOptions::default()
-    };
-    // TEMP experiment knobs
-    let env = |k: &str| std::env::var(k).ok().and_then(|v| v.parse::<f64>().ok());
-    if let Some(v) = env("SD_ADAPT") {
-        o.adaptive_p2 = v != 0.0;
+        ..DenseOptions::new(method)
     }
-    if let Some(v) = env("SD_UNIQ") {
-        o.uniqueness_pct = v as u32;
-    }
-    if let Some(v) = env("SD_LR") {
-        o.lr_max_diff = if v < 0.0 { None } else { Some(v as u32) };
-    }
-    if let Some(v) = env("SD_SPECKLE") {
-        o.speckle_size = v as usize;
-    }
-    if let Some(v) = env("SD_SUBPIX") {
-        o.subpixel = v != 0.0;
-    }
-    o
 }
 
 /// One method run on one case.

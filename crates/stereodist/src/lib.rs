@@ -65,6 +65,7 @@ mod fsutil;
 mod image;
 mod matching;
 mod measure;
+mod output;
 mod pfm;
 mod pixel;
 mod render;
@@ -83,7 +84,7 @@ pub use crate::demo::{
 };
 pub use crate::dense::{
     compute_disparity, DenseCost, DenseMatcher, DenseMethod, DenseOptions, DisparityMap, Paths,
-    MAX_DISPARITIES,
+    MAX_DISPARITIES, MAX_PENALTY,
 };
 pub use crate::error::{Error, Result};
 pub use crate::eval::{eval_options, evaluate, fill_background, score, MethodReport, Score};
@@ -99,6 +100,13 @@ pub use crate::matching::{
 pub use crate::measure::{
     between, measure_point, measure_points, Between, MeasureOptions, Measurement, Method,
     PAPER_WINDOW,
+};
+pub use crate::output::{
+    decode_ply, decode_rgb, depth_m, depth_mm, depth_stats, read_depth_png, read_ply, turbo,
+    write_confidence_png, write_depth_color_png, write_depth_outputs, write_depth_pfm,
+    write_depth_png, write_disparity_pfm, write_disparity_png, write_ply, DepthStats, PointCloud,
+    PointColors, RgbPicture, WrittenFiles, CONFIDENCE_PNG, DEPTH_COLOR_PNG, DEPTH_PFM, DEPTH_PNG,
+    DEPTH_PNG_MAX_M, DISPARITY_PFM, DISPARITY_PNG,
 };
 pub use crate::pfm::{decode_pfm, read_pfm, write_pfm};
 pub use crate::pixel::{CameraPoint, LeftPx, RightPx};

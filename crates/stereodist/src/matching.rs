@@ -506,7 +506,8 @@ fn support_weights(img: &GrayImage, x: usize, y: usize, h: usize) -> Vec<f32> {
 /// `(x0, y0)`; neighbours outside the picture are clamped to its edge.
 fn census_block(img: &GrayImage, x0: usize, y0: usize, cols: usize, rows: usize) -> Vec<u32> {
     let (w, h) = (img.width() as isize, img.height() as isize);
-    let clamped = |x: isize, y: isize| img.get(x.clamp(0, w - 1) as usize, y.clamp(0, h - 1) as usize);
+    let clamped =
+        |x: isize, y: isize| img.get(x.clamp(0, w - 1) as usize, y.clamp(0, h - 1) as usize);
     let mut out = Vec::with_capacity(cols * rows);
     for r in 0..rows as isize {
         let y = y0 as isize + r;
@@ -1252,7 +1253,9 @@ mod tests {
         let (w, h) = (20isize, 12isize);
         for y in 0..h {
             for x in 0..w {
-                let at = |x: isize, y: isize| img.get(x.clamp(0, w - 1) as usize, y.clamp(0, h - 1) as usize);
+                let at = |x: isize, y: isize| {
+                    img.get(x.clamp(0, w - 1) as usize, y.clamp(0, h - 1) as usize)
+                };
                 let mut bits = 0u32;
                 for dy in -2..=2 {
                     for dx in -2..=2 {

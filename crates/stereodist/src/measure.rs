@@ -207,7 +207,13 @@ pub fn measure_points(
             .collect()),
         Method::Auto => {
             let max_disp = opts.matching.max_disp.min(left.width() as i32 - 1);
-            let range = DenseOptions { min_disp: opts.matching.min_disp, max_disp, ..DenseOptions::default() };
+            // A value that checks a window match must be a clear winner of its own.
+            let range = DenseOptions {
+                min_disp: opts.matching.min_disp,
+                max_disp,
+                uniqueness_pct: limits::DENSE_UNIQUENESS_PCT,
+                ..DenseOptions::default()
+            };
             let cells = left.width() as u64
                 * left.height() as u64
                 * (max_disp - opts.matching.min_disp + 1) as u64;
@@ -281,6 +287,8 @@ mod limits {
     /// Margin of the dense map around a point, px: enough for the semi-global paths to
     /// settle before they reach it.
     pub const CROP_MARGIN_PX: usize = 64;
+    /// The dense matcher's uniqueness test for the values that check window matches, %.
+    pub const DENSE_UNIQUENESS_PCT: u32 = 5;
     /// The window match and the dense map agree within this.
     pub const DENSE_AGREEMENT_PX: f64 = 1.5;
     /// Valid dense values needed in the 5×5 neighbourhood.

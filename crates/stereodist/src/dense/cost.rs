@@ -1,11 +1,12 @@
 //! Per-pixel matching costs, one row of the `W × D` cost slice at a time.
 //!
-//! Rows are recomputed wherever they are needed rather than stored for the whole
-//! picture: a census cost is one XOR and one `count_ones`, cheaper than reading a
-//! stored byte back from main memory, and not storing them keeps SGM's memory to its
-//! one `u16` volume.
+//! Rows are computed where they are needed rather than stored for the whole picture:
+//! a census cost is one XOR and one `count_ones`, and not storing them keeps SGM's
+//! memory to its one `u16` volume (whose first pass keeps each cost in 6 spare bits
+//! for the second; see the `sgm` module). Rows are bytes, `np` (a multiple of 32) per
+//! pixel.
 
-use super::simd::{simd_fn, LANES};
+use super::simd::{simd_fn, BYTES, LANES};
 use super::DenseCost;
 use crate::image::GrayImage;
 use rayon::prelude::*;
@@ -40,35 +41,41 @@ const CR_Y: usize = 3;
 /// The 9×7 census transform: bit `k` is set when neighbour `k` is darker than the
 /// centre. Borders replicate the edge pixels.
 pub(crate) fn census(img: &[u8], w: usize, h: usize) -> Vec<u64> {
-    let pw = w + 2 * CR_X;
-    let ph = h + 2 * CR_Y;
+    census_window::<CR_X, CR_Y>(img, w, h)
+}
+
+/// The census transform over a `(2 RX + 1) × (2 RY + 1)` window (at most 64 bits).
+fn census_window<const RX: usize, const RY: usize>(img: &[u8], w: usize, h: usize) -> Vec<u64> {
+    const { assert!((2 * RX + 1) * (2 * RY + 1) <= 65) };
+    let pw = w + 2 * RX;
+    let ph = h + 2 * RY;
     let mut padded = vec![0u8; pw * ph];
     for py in 0..ph {
-        let sy = py.saturating_sub(CR_Y).min(h - 1);
+        let sy = py.saturating_sub(RY).min(h - 1);
         let src = &img[sy * w..(sy + 1) * w];
         let dst = &mut padded[py * pw..(py + 1) * pw];
-        dst[..CR_X].fill(src[0]);
-        dst[CR_X..CR_X + w].copy_from_slice(src);
-        dst[CR_X + w..].fill(src[w - 1]);
+        dst[..RX].fill(src[0]);
+        dst[RX..RX + w].copy_from_slice(src);
+        dst[RX + w..].fill(src[w - 1]);
     }
     let mut out = vec![0u64; w * h];
     out.par_chunks_mut(w)
         .enumerate()
-        .for_each(|(y, row)| census_row(&padded, pw, y, row));
+        .for_each(|(y, row)| census_row(&padded, pw, y, RX, RY, row));
     out
 }
 
 simd_fn! {
     /// Eight neighbours at a time are compared in byte lanes (32 per AVX2 register),
     /// then each byte is widened once into its place in the `u64`.
-    fn census_row(padded: &[u8], pw: usize, y: usize, out: &mut [u64]) {
+    fn census_row(padded: &[u8], pw: usize, y: usize, rx: usize, ry: usize, out: &mut [u64]) {
         let w = out.len();
-        let centre = &padded[(y + CR_Y) * pw + CR_X..][..w];
+        let centre = &padded[(y + ry) * pw + rx..][..w];
         out.fill(0);
         let mut byte = vec![0u8; w];
-        let offsets = (0..=2 * CR_Y)
-            .flat_map(|dy| (0..=2 * CR_X).map(move |dx| (dy, dx)))
-            .filter(|&o| o != (CR_Y, CR_X));
+        let offsets = (0..=2 * ry)
+            .flat_map(|dy| (0..=2 * rx).map(move |dx| (dy, dx)))
+            .filter(|&o| o != (ry, rx));
         let mut bit = 0;
         let mut group = 0;
         for (dy, dx) in offsets {
@@ -102,8 +109,12 @@ pub(crate) struct CostSource {
     pub(crate) h: usize,
     pub(crate) min_disp: i32,
     pub(crate) nd: usize,
-    /// `nd` rounded up to whole SIMD chunks: the stride of a pixel in cost rows.
+    /// `nd` rounded up to whole byte chunks (32): the stride of a pixel in cost rows
+    /// and in SGM's path buffers.
     pub(crate) np: usize,
+    /// `nd` rounded up to whole `u16` chunks (16): the stride of SGM's volume, which
+    /// is thus at most `W·H·(D + 15)·2` bytes.
+    pub(crate) np16: usize,
     kind: Kind,
 }
 
@@ -153,14 +164,15 @@ impl CostSource {
             h,
             min_disp,
             nd,
-            np: nd.div_ceil(LANES) * LANES,
+            np: nd.div_ceil(BYTES) * BYTES,
+            np16: nd.div_ceil(LANES) * LANES,
             kind,
         }
     }
 
     /// A cost row buffer whose padding lanes (`nd..np` of each pixel) hold `pad`.
-    pub(crate) fn new_row(&self, pad: u16) -> Vec<u16> {
-        let mut v = vec![0u16; self.w * self.np];
+    pub(crate) fn new_row(&self, pad: u8) -> Vec<u8> {
+        let mut v = vec![0u8; self.w * self.np];
         for px in v.chunks_exact_mut(self.np) {
             px[self.nd..].fill(pad);
         }
@@ -169,7 +181,7 @@ impl CostSource {
 
     /// Costs of row `y`, `out[x·np + k]` for disparity `min_disp + k`, `k < nd`; the
     /// padding lanes are left as they are.
-    pub(crate) fn row(&self, y: usize, out: &mut [u16]) {
+    pub(crate) fn row(&self, y: usize, out: &mut [u8]) {
         let (w, nd, np) = (self.w, self.nd, self.np);
         match &self.kind {
             Kind::Census { left, right_rev } => census_cost_row(
@@ -209,18 +221,18 @@ pub(crate) fn inside(x: usize, w: usize, min_disp: i32, nd: usize) -> (usize, us
 }
 
 simd_fn! {
-    fn census_cost_row(left: &[u64], right_rev: &[u64], min_disp: i32, nd: usize, np: usize, out: &mut [u16]) {
+    fn census_cost_row(left: &[u64], right_rev: &[u64], min_disp: i32, nd: usize, np: usize, out: &mut [u8]) {
         let w = left.len();
         for (x, (o, &cl)) in out.chunks_exact_mut(np).zip(left).enumerate() {
             let (lo, hi) = inside(x, w, min_disp, nd);
-            o[..lo].fill(OUTSIDE_COST as u16);
-            o[hi..nd].fill(OUTSIDE_COST as u16);
+            o[..lo].fill(OUTSIDE_COST);
+            o[hi..nd].fill(OUTSIDE_COST);
             if hi > lo {
                 // right pixel x − min_disp − k is reversed index w − 1 − x + min_disp + k
                 let j0 = (w as i64 - 1 - x as i64 + min_disp as i64 + lo as i64) as usize;
                 let r = &right_rev[j0..j0 + (hi - lo)];
                 for (c, &cr) in o[lo..hi].iter_mut().zip(r) {
-                    *c = (cl ^ cr).count_ones() as u16;
+                    *c = (cl ^ cr).count_ones() as u8;
                 }
             }
         }
@@ -247,13 +259,13 @@ simd_fn! {
     fn bt_cost_row(
         l: &[u8], l_lo: &[u8], l_hi: &[u8],
         r: &[u8], r_lo: &[u8], r_hi: &[u8],
-        min_disp: i32, nd: usize, np: usize, out: &mut [u16],
+        min_disp: i32, nd: usize, np: usize, out: &mut [u8],
     ) {
         let w = l.len();
         for (x, o) in out.chunks_exact_mut(np).enumerate() {
             let (lo, hi) = inside(x, w, min_disp, nd);
-            o[..lo].fill(OUTSIDE_COST as u16);
-            o[hi..nd].fill(OUTSIDE_COST as u16);
+            o[..lo].fill(OUTSIDE_COST);
+            o[hi..nd].fill(OUTSIDE_COST);
             if hi > lo {
                 let j0 = (w as i64 - 1 - x as i64 + min_disp as i64 + lo as i64) as usize;
                 let n = hi - lo;
@@ -264,7 +276,7 @@ simd_fn! {
                 for (i, c) in o[lo..hi].iter_mut().enumerate() {
                     let d_lr = il.saturating_sub(rhi[i]).max(rlo[i].saturating_sub(il));
                     let d_rl = rr[i].saturating_sub(il_hi).max(il_lo.saturating_sub(rr[i]));
-                    *c = d_lr.min(d_rl).min(MAX_COST) as u16;
+                    *c = d_lr.min(d_rl).min(MAX_COST);
                 }
             }
         }
@@ -290,12 +302,12 @@ mod tests {
         );
         // Identical pictures: cost 0 at disparity 0, outside cost where x − d < 0.
         let src = CostSource::new(DenseCost::Census, &img, &img, w, h, 0, 4);
-        let mut row = src.new_row(999);
-        assert_eq!(src.np, 16);
+        let mut row = src.new_row(99);
+        assert_eq!(src.np, 32);
         src.row(4, &mut row);
-        assert_eq!(row[15], 999, "padding lanes are kept");
-        let row: Vec<u16> = row.chunks(16).flat_map(|p| p[..4].to_vec()).collect();
-        let o = OUTSIDE_COST as u16;
+        assert_eq!(row[31], 99, "padding lanes are kept");
+        let row: Vec<u8> = row.chunks(32).flat_map(|p| p[..4].to_vec()).collect();
+        let o = OUTSIDE_COST;
         assert_eq!(&row[0..4], &[0, o, o, o]);
         assert_eq!(row[6 * 4], 0);
         assert_eq!(row[6 * 4 + 1], 62, "bright centre vs its dark neighbour");

@@ -12,13 +12,19 @@
 //!   surfaces.
 //!
 //! Speed is designed in rather than added: the census transform is one `u64` per
-//! pixel and its cost a `count_ones`; every inner loop runs over a contiguous slice of
-//! the disparity axis in `u16` (or `u32` packed cost·index) so that LLVM vectorises
-//! it, and the hot functions are compiled twice, plain and with AVX2, chosen at run
-//! time ([`simd`]). SGM keeps one `u16` volume of `W·H·D` aggregated costs (the raw
-//! costs are recomputed per row, never stored) and runs its two passes — top-left to
-//! bottom-right and back — concurrently on two threads; BM works on bands of rows in
-//! parallel with running box sums.
+//! pixel and its cost a `count_ones`; the inner loops run over the disparity axis in
+//! SIMD chunks (SGM's path costs in bytes, 32 disparities per AVX2 instruction, their
+//! sums in `u16`), compiled twice, portable and AVX2, and chosen at run time
+//! ([`simd`]). SGM keeps one `u16` volume of `W·H·D'` aggregated costs, `D'` being `D`
+//! rounded up to a multiple of 16 (so `W·H·D·2` bytes for the usual ranges); the raw
+//! costs are never stored on their own. Its two passes — top-left to bottom-right and
+//! back — run concurrently on two threads; BM works on bands of rows in parallel with
+//! running box sums.
+//!
+//! The disparity range is `min_disp ..= max_disp` (inclusive; OpenCV's
+//! `numDisparities` is `max_disp − min_disp + 1`). A pixel whose match would fall
+//! outside the right picture is left invalid (nothing confirms it), as are pixels
+//! that fail the left-right check and small speckles.
 
 mod bm;
 mod cost;
@@ -131,7 +137,8 @@ pub struct DenseOptions {
     /// SGM penalty for a ±1 px disparity step between neighbours (slanted surfaces),
     /// in cost units (a census bit is 1).
     pub p1: u16,
-    /// SGM penalty for a larger jump (depth discontinuities); ≥ `p1`.
+    /// SGM penalty for a larger jump (depth discontinuities); greater than `p1`, at
+    /// most [`MAX_PENALTY`] (193) so that path costs fit in a byte.
     pub p2: u16,
     /// Lower `P2` across intensity edges: `P2 / (1 + |ΔI| / 8)`, never below `P1 + 1`.
     /// Depth edges nearly always coincide with intensity edges, so jumps are made
@@ -143,7 +150,10 @@ pub struct DenseOptions {
     /// the best disparity. Off: integer disparities.
     pub subpixel: bool,
     /// Uniqueness test: the best cost must beat every disparity outside best ± 1 by
-    /// this percentage (OpenCV's `uniquenessRatio`); 0 turns it off.
+    /// this percentage (OpenCV's `uniquenessRatio`); 0 (the default) turns it off.
+    /// With the left-right check on it mostly removes right answers: a near-tie is
+    /// usually a texture-poor surface whose aggregated winner is still right, and
+    /// real mismatches fail the left-right check anyway.
     pub uniqueness_pct: u32,
     /// Left-right consistency check: the right picture's own best disparity at the
     /// matched pixel must agree within this many px (OpenCV's `disp12MaxDiff`);
@@ -167,8 +177,15 @@ pub struct DenseOptions {
 
 impl Default for DenseOptions {
     fn default() -> Self {
+        DenseOptions::new(DenseMethod::Sgm)
+    }
+}
+
+impl DenseOptions {
+    /// The defaults of `method`, disparities `0 ..= 127`.
+    pub fn new(method: DenseMethod) -> Self {
         DenseOptions {
-            method: DenseMethod::Sgm,
+            method,
             min_disp: 0,
             max_disp: 127,
             cost: DenseCost::Census,
@@ -178,7 +195,7 @@ impl Default for DenseOptions {
             adaptive_p2: true,
             block: 9,
             subpixel: true,
-            uniqueness_pct: 5,
+            uniqueness_pct: 0,
             lr_max_diff: Some(1),
             median: true,
             speckle_size: 100,
@@ -186,10 +203,8 @@ impl Default for DenseOptions {
             fill: false,
         }
     }
-}
 
-impl DenseOptions {
-    /// Defaults with the disparity range `min_disp ..= max_disp`.
+    /// The SGM defaults with the disparity range `min_disp ..= max_disp`.
     pub fn with_range(min_disp: i32, max_disp: i32) -> Self {
         DenseOptions {
             min_disp,
@@ -285,9 +300,9 @@ impl DenseOptions {
 /// the index in 16 bits, and beyond this the volume would not fit in memory anyway.
 pub const MAX_DISPARITIES: usize = 4096;
 
-/// Penalties above this could overflow the `u16` sums of 8 paths
-/// (8 · (62 + P2) < 65 535 with room for the sentinels).
-const MAX_PENALTY: u16 = 4000;
+/// The largest penalty: path costs are at most `62 + P2`, and SGM's first pass stores
+/// the sum of 4 of them in 10 bits beside the 6-bit cost (see the `sgm` module).
+pub const MAX_PENALTY: u16 = 255 - cost::MAX_COST as u16;
 
 /// A left-referenced disparity map.
 #[derive(Clone, PartialEq, Serialize)]
@@ -400,5 +415,284 @@ impl DenseMatcher {
         };
         post::finish(&mut raw, opts);
         Ok(raw)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::render::{render_pair, RenderOptions, RenderedPair, Scene};
+
+    const F: f64 = 500.0;
+    const B: f64 = 0.1;
+
+    /// A noise wall at disparity `d` (features of about 2 px), `w × h`.
+    fn wall(d: f64, w: usize, h: usize, seed: u64) -> RenderedPair {
+        let o = RenderOptions::new(w, h, F, B);
+        let z = o.depth_for_disparity(d);
+        render_pair(&Scene::textured_wall(z, 2.0 * z / F, seed), &o).unwrap()
+    }
+
+    /// Errors against the truth at the matchable pixels away from the borders and the
+    /// left band the right camera does not see: (share valid, worst error, share
+    /// within `tol`).
+    fn check(map: &DisparityMap, pair: &RenderedPair, margin: usize, tol: f32) -> (f64, f32, f64) {
+        let (w, h) = (map.width, map.height);
+        let (mut n, mut valid, mut close, mut worst) = (0, 0, 0, 0f32);
+        for y in margin..h - margin {
+            for x in margin..w - margin {
+                if !pair.matchable(x, y) || (x as f32) < pair.truth_at(x, y) + margin as f32 {
+                    continue;
+                }
+                n += 1;
+                let d = map.get(x, y);
+                if d.is_finite() {
+                    valid += 1;
+                    let e = (d - pair.truth_at(x, y)).abs();
+                    worst = worst.max(e);
+                    if e <= tol {
+                        close += 1;
+                    }
+                }
+            }
+        }
+        assert!(n > 0);
+        (
+            valid as f64 / n as f64,
+            worst,
+            close as f64 / valid.max(1) as f64,
+        )
+    }
+
+    #[test]
+    fn integer_disparity_is_exact() {
+        let pair = wall(8.0, 160, 96, 3);
+        for method in [DenseMethod::Sgm, DenseMethod::Bm] {
+            let opts = DenseOptions::with_range(0, 23);
+            let opts = DenseOptions { method, ..opts };
+            let map = compute_disparity(&pair.left, &pair.right, &opts).unwrap();
+            // The parabola through the aggregated costs is not quite symmetric, so
+            // "exact" is a tenth of a pixel.
+            let (valid, worst, close) = check(&map, &pair, 6, 0.1);
+            assert!(valid > 0.99, "{method:?}: {valid}");
+            assert!(worst < 0.2, "{method:?}: worst error {worst}");
+            assert!(close > 0.99, "{method:?}: {close} within 0.1 px");
+        }
+    }
+
+    #[test]
+    fn fractional_disparities() {
+        for d in [5.25, 9.5, 12.8] {
+            let pair = wall(d, 160, 96, 11);
+            let map = compute_disparity(&pair.left, &pair.right, &DenseOptions::with_range(0, 23))
+                .unwrap();
+            let (valid, worst, close) = check(&map, &pair, 6, 0.3);
+            assert!(valid > 0.98, "d {d}: valid {valid}");
+            assert!(worst < 0.6, "d {d}: worst error {worst}");
+            assert!(close > 0.95, "d {d}: {close} within 0.3 px");
+            // Without subpixel refinement the answer is the nearest whole pixel.
+            let opts = DenseOptions {
+                subpixel: false,
+                median: false,
+                ..DenseOptions::with_range(0, 23)
+            };
+            let map = compute_disparity(&pair.left, &pair.right, &opts).unwrap();
+            let (_, worst, _) = check(&map, &pair, 6, 0.0);
+            assert!(worst <= 0.8, "d {d}: integer worst {worst}");
+        }
+    }
+
+    #[test]
+    fn occlusion_beside_a_board() {
+        // Board at disparity 20 before a wall at disparity 6.
+        let o = RenderOptions::new(200, 120, F, B);
+        let (zb, zw) = (o.depth_for_disparity(20.0), o.depth_for_disparity(6.0));
+        let scene = Scene::board_before_wall(
+            zb,
+            0.4 * zb * 100.0 / F,
+            0.5 * zb * 60.0 / F,
+            zw,
+            2.0 * zw / F,
+            5,
+        );
+        let pair = render_pair(&scene, &o).unwrap();
+        let occluded = pair.occluded.iter().filter(|&&o| o).count();
+        assert!(occluded > 300, "the scene has an occlusion ({occluded} px)");
+        for method in [DenseMethod::Sgm, DenseMethod::Bm] {
+            let opts = DenseOptions {
+                method,
+                ..DenseOptions::with_range(0, 31)
+            };
+            let map = compute_disparity(&pair.left, &pair.right, &opts).unwrap();
+            // Occluded pixels are left invalid (or, near the edge, take the wall's value).
+            let mut occ_bad = 0;
+            for (i, &occ) in pair.occluded.iter().enumerate() {
+                if occ && map.data[i].is_finite() && (map.data[i] - 6.0).abs() > 1.0 {
+                    occ_bad += 1;
+                }
+            }
+            assert!(
+                occ_bad * 10 < occluded,
+                "{method:?}: {occ_bad} of {occluded} occluded px got a wrong value"
+            );
+            // Board and wall are right away from the edge.
+            let (valid, _, close) = check(&map, &pair, 8, 0.5);
+            assert!(
+                valid > 0.9 && close > 0.97,
+                "{method:?}: valid {valid}, close {close}"
+            );
+        }
+    }
+
+    #[test]
+    fn negative_disparities() {
+        // Crop the left picture 10 px further right: l(x) = L(x + 10) = R(x + 4), so
+        // disparity 6 becomes −4.
+        let pair = wall(6.0, 180, 80, 21);
+        let w = 160;
+        let crop = |img: &GrayImage, x0: usize| {
+            GrayImage::from_fn(w, img.height(), |x, y| img.get(x + x0, y))
+        };
+        let (l, r) = (crop(&pair.left, 10), crop(&pair.right, 0));
+        let map = compute_disparity(&l, &r, &DenseOptions::with_range(-12, 11)).unwrap();
+        let mut good = 0;
+        let mut n = 0;
+        for y in 6..74 {
+            for x in 6..w - 20 {
+                n += 1;
+                if (map.get(x, y) + 4.0).abs() < 0.1 {
+                    good += 1;
+                }
+            }
+        }
+        assert!(good as f64 > 0.98 * n as f64, "{good} of {n}");
+    }
+
+    #[test]
+    fn options_change_the_work_not_the_answer_on_easy_scenes() {
+        let pair = wall(10.0, 128, 72, 9);
+        let base = DenseOptions::with_range(0, 19);
+        for opts in [
+            DenseOptions {
+                paths: Paths::Four,
+                ..base.clone()
+            },
+            DenseOptions {
+                cost: DenseCost::BirchfieldTomasi,
+                ..base.clone()
+            },
+            DenseOptions {
+                adaptive_p2: false,
+                lr_max_diff: None,
+                uniqueness_pct: 0,
+                speckle_size: 0,
+                ..base.clone()
+            },
+            DenseOptions {
+                fill: true,
+                ..base.clone()
+            },
+        ] {
+            let map = compute_disparity(&pair.left, &pair.right, &opts).unwrap();
+            let (valid, worst, _) = check(&map, &pair, 6, 0.1);
+            assert!(
+                valid > 0.98 && worst < 0.3,
+                "{opts:?}: valid {valid}, worst {worst}"
+            );
+            if opts.fill {
+                assert_eq!(
+                    map.valid_count(),
+                    map.width * map.height,
+                    "filled map has no hole"
+                );
+            }
+            assert!(map.confidence.iter().all(|c| (0.0..=1.0).contains(c)));
+        }
+    }
+
+    #[test]
+    fn bad_input_is_refused() {
+        let a = GrayImage::from_fn(40, 30, |x, y| ((x * 7 + y * 13) % 255) as f32);
+        let b = GrayImage::from_fn(41, 30, |_, _| 0.0);
+        let opts = DenseOptions::with_range(0, 15);
+        let msg = compute_disparity(&a, &b, &opts).unwrap_err().to_string();
+        assert!(msg.contains("40x30") && msg.contains("41x30"), "{msg}");
+        let empty = GrayImage::from_vec(0, 0, vec![]).unwrap();
+        let msg = compute_disparity(&empty, &empty, &opts)
+            .unwrap_err()
+            .to_string();
+        assert!(msg.contains("empty"), "{msg}");
+        let msg = compute_disparity(&a, &a, &DenseOptions::with_range(0, 40))
+            .unwrap_err()
+            .to_string();
+        assert!(
+            msg.contains("width 40") && msg.contains("found 40"),
+            "{msg}"
+        );
+        let msg = compute_disparity(&a, &a, &DenseOptions::with_range(5, 5))
+            .unwrap_err()
+            .to_string();
+        assert!(
+            msg.contains("greater than the min disparity 5, found 5"),
+            "{msg}"
+        );
+        for (opts, want) in [
+            (
+                DenseOptions {
+                    p2: 5,
+                    ..opts.clone()
+                },
+                "p2",
+            ),
+            (
+                DenseOptions {
+                    p2: 250,
+                    ..opts.clone()
+                },
+                "at most 193",
+            ),
+            (
+                DenseOptions {
+                    p1: 0,
+                    ..opts.clone()
+                },
+                "p1",
+            ),
+            (
+                DenseOptions {
+                    block: 4,
+                    ..opts.clone()
+                },
+                "block",
+            ),
+            (
+                DenseOptions {
+                    uniqueness_pct: 100,
+                    ..opts.clone()
+                },
+                "uniqueness",
+            ),
+            (
+                DenseOptions {
+                    speckle_range: f32::NAN,
+                    ..opts.clone()
+                },
+                "speckle",
+            ),
+        ] {
+            let msg = compute_disparity(&a, &a, &opts).unwrap_err().to_string();
+            assert!(msg.contains(want), "{want}: {msg}");
+        }
+        assert!("sgm".parse::<DenseMethod>().is_ok() && "x".parse::<DenseMethod>().is_err());
+        assert!("bt".parse::<DenseCost>().is_ok() && "x".parse::<DenseCost>().is_err());
+    }
+
+    #[test]
+    fn the_matcher_reuses_its_volume() {
+        let pair = wall(7.0, 96, 64, 2);
+        let mut m = DenseMatcher::new(DenseOptions::with_range(0, 15));
+        let a = m.compute(&pair.left, &pair.right).unwrap();
+        let b = m.compute(&pair.left, &pair.right).unwrap();
+        assert_eq!(a, b, "a second run on the reused volume gives the same map");
     }
 }

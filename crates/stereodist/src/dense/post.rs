@@ -16,10 +16,11 @@ pub(crate) struct WtaParams {
 }
 
 impl WtaParams {
-    pub(crate) fn new(opts: &DenseOptions, min_disp: i32, nd: usize) -> Self {
+    /// `np`: the stride of a pixel in the rows given to [`wta_row`], a multiple of 16.
+    pub(crate) fn new(opts: &DenseOptions, min_disp: i32, nd: usize, np: usize) -> Self {
         WtaParams {
             nd,
-            np: nd.div_ceil(LANES) * LANES,
+            np,
             min_disp,
             uniqueness_pct: opts.uniqueness_pct,
             lr_max_diff: opts.lr_max_diff,
@@ -28,28 +29,36 @@ impl WtaParams {
     }
 }
 
+/// All ones in the lanes of the chunk at `o` that lie at or beyond `nd`.
+#[inline(always)]
+fn pad_mask<L: Lanes>(o: usize, nd: usize) -> L {
+    L::iota(o as u16).lt(L::splat(nd as u16)).eq(L::splat(0))
+}
+
+/// The chunk at `o` with the lanes at or beyond `nd` set to `u16::MAX`.
+#[inline(always)]
+fn masked<L: Lanes>(s: &[u16], o: usize, nd: usize) -> L {
+    let v = L::load(s, o);
+    if o + LANES > nd {
+        v.or(pad_mask(o, nd))
+    } else {
+        v
+    }
+}
+
 /// Best (lowest cost, smallest index on ties) and second best outside best ± 1 of one
-/// pixel's costs. `pad` has all ones in the lanes `nd..np`, which are ignored. Each
+/// pixel's costs; the lanes `nd..` are ignored. Each
 /// step is a SIMD operation per chunk: the minimum, then the chunk holding it, then
 /// the minimum with best ± 1 masked.
 #[inline(always)]
-fn best_two<L: Lanes>(s: &[u16], pad: L, nd: usize) -> (usize, u16, u16) {
+fn best_two<L: Lanes>(s: &[u16], nd: usize) -> (usize, u16, u16) {
     let np = s.len();
-    let last = np - LANES;
-    let get = |o: usize| {
-        let v = L::load(s, o);
-        if o == last {
-            v.or(pad)
-        } else {
-            v
-        }
-    };
     // Per lane: the minimum over the chunks and the first chunk holding it; then the
     // smallest disparity among the lanes that hold the overall minimum. No branches.
     let mut mv = L::splat(u16::MAX);
     let mut mo = L::splat(0);
     for o in (0..np / LANES).map(|c| c * LANES) {
-        let v = get(o);
+        let v = masked::<L>(s, o, nd);
         mo = mo.select(v.lt(mv), L::splat(o as u16));
         mv = mv.min(v);
     }
@@ -63,7 +72,7 @@ fn best_two<L: Lanes>(s: &[u16], pad: L, nd: usize) -> (usize, u16, u16) {
     let mut sv = L::splat(u16::MAX);
     for o in (0..np / LANES).map(|c| c * LANES) {
         let near = L::iota((o as u16).wrapping_sub(k as u16).wrapping_add(1)).lt(three);
-        sv = sv.min(get(o).or(near));
+        sv = sv.min(masked::<L>(s, o, nd).or(near));
     }
     (k, best, sv.hmin())
 }
@@ -75,8 +84,6 @@ lanes_fn! {
     /// S(x_r + d, d)`).
     pub(crate) fn wta_row<L>(s: &[u16], w: usize, p: &WtaParams) -> (Vec<f32>, Vec<f32>) {
         let (nd, np) = (p.nd, p.np);
-        // All ones in the lanes nd..np of the last chunk.
-        let pad = L::iota((np - LANES) as u16).lt(L::splat(nd as u16)).eq(L::splat(0));
         let mut disp = vec![f32::INFINITY; w];
         let mut conf = vec![0f32; w];
         let mut ks = vec![u16::MAX; w];
@@ -99,10 +106,7 @@ lanes_fn! {
                     let sx = &s[x * np..(x + 1) * np];
                     let j0 = (off as i64 + w as i64 - 1 - x as i64 + p.min_disp as i64) as usize;
                     for o in (0..np / LANES).map(|c| c * LANES) {
-                        let mut v = L::load(sx, o);
-                        if o == np - LANES {
-                            v = v.or(pad);
-                        }
+                        let v = masked::<L>(sx, o, nd);
                         let rc = L::load(&rcost, j0 + o);
                         let better = v.lt(rc);
                         rc.min(v).store(&mut rcost, j0 + o);
@@ -115,7 +119,7 @@ lanes_fn! {
         }
         for x in 0..w {
             let sx = &s[x * np..(x + 1) * np];
-            let (k, best, second) = best_two(sx, pad, nd);
+            let (k, best, second) = best_two::<L>(sx, nd);
             if p.uniqueness_pct > 0
                 && (second as u32) * (100 - p.uniqueness_pct) < (best as u32) * 100
             {
@@ -338,19 +342,10 @@ mod tests {
     #[test]
     fn best_two_skips_the_neighbours() {
         use super::super::simd::V;
-        let pad = |nd: usize| {
-            let mut p = V::splat(0);
-            for i in 0..LANES {
-                if (nd.div_ceil(LANES) - 1) * LANES + i >= nd {
-                    p.0[i] = u16::MAX;
-                }
-            }
-            p
-        };
         let mut s = [0u16; 16];
         s[..7].copy_from_slice(&[9, 3, 1, 2, 8, 4, 7]);
         assert_eq!(
-            best_two(&s, pad(7), 7),
+            best_two::<V>(&s, 7),
             (2, 1, 4),
             "padding lanes (0) are ignored"
         );
@@ -358,8 +353,15 @@ mod tests {
         s[20] = 0;
         s[21] = 1;
         s[3] = 2;
-        assert_eq!(best_two(&s, pad(32), 32), (20, 0, 2));
-        assert_eq!(best_two(&[5u16; 16], pad(2), 2), (0, 5, u16::MAX));
+        assert_eq!(best_two::<V>(&s, 32), (20, 0, 2));
+        assert_eq!(best_two::<V>(&[5u16; 16], 2), (0, 5, u16::MAX));
+        let mut s = [0u16; 32];
+        s[..3].copy_from_slice(&[4, 6, 5]);
+        assert_eq!(
+            best_two::<V>(&s, 3),
+            (0, 4, 5),
+            "a whole padding chunk is ignored"
+        );
     }
 
     #[test]
@@ -375,11 +377,8 @@ mod tests {
             confidence: vec![1.0; w * h],
         };
         median3(&mut map);
-        assert_eq!(
-            map.get(2, 2),
-            2.0,
-            "the outlier takes its neighbours' value"
-        );
+        // neighbours of (2, 2): inf, 2, 3 / 1, 50, 3 / 1, 2, 3: the 5th of 9 is 3
+        assert_eq!(map.get(2, 2), 3.0, "the outlier takes a neighbour's value");
         assert!(map.get(1, 1).is_infinite());
         assert_eq!(map.get(3, 2), 3.0, "the ramp is kept");
         assert_eq!(map.get(0, 0), 0.0, "edges replicate");

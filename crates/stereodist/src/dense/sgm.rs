@@ -12,28 +12,36 @@
 //!
 //! Path recurrence, with `C` the cost, `r` the direction and `p − r` the predecessor:
 //! `L(p, d) = C(p, d) + min(L(p−r, d), L(p−r, d±1) + P1, min_k L(p−r, k) + P2) − min_k L(p−r, k)`.
-//! Subtracting the minimum keeps `L ≤ 62 + P2`, so 8 paths sum within `u16`.
+//! Subtracting the minimum keeps `L ≤ 62 + P2 ≤ 255` (`P2` is limited to 193 for
+//! this), so the paths are computed in bytes, 32 disparities per AVX2 instruction,
+//! and only their sums are `u16`. (At the previous pixel's best disparity `L = C`,
+//! so `min L ≤ 62` and `min L + P2` fits a byte too.)
+//!
+//! The raw costs are computed once per row, by the first pass to visit it: that pass
+//! stores `(sum of its 4 paths) << 6 | C` in each `u16` cell (the sum ≤ 4 · 255 fits
+//! 10 bits, the cost ≤ 62 fits 6), and the second pass reads `C` back from there
+//! instead of recomputing the census costs, then leaves the full sum of 8 paths.
 
 use super::cost::CostSource;
 use super::post::{wta_row, WtaParams};
-use super::simd::{lanes_fn, Lanes, LANES};
+use super::simd::{lanes_fn, Bytes, Lanes, BYTES, LANES};
 use super::{DenseOptions, DisparityMap, Paths};
 use std::sync::Mutex;
 
-/// Padding value of the path buffers at `d = −1` and `d = D`: large enough never to
-/// be the minimum, small enough that adding `P1` stays inside `u16`.
-const SENTINEL: u16 = 0x3fff;
+/// Padding of the byte path buffers at `d = −1` and `d = D` and of padding lanes:
+/// never the minimum, and saturating additions keep it there.
+const SENTINEL: u8 = 255;
 
 /// One row of the aggregated volume and its outcome.
 struct Row<'a> {
-    /// `S[x·np + k]`, a slice of the caller's volume.
+    /// `S[x·np16 + k]`, a slice of the caller's volume.
     s: &'a mut [u16],
     visits: u8,
     disp: Vec<f32>,
     conf: Vec<f32>,
 }
 
-/// SGM into `volume`, which is resized to `W·H·np` and kept by the caller so that
+/// SGM into `volume`, which is resized to `W·H·np16` and kept by the caller so that
 /// repeated calls do not fault in fresh pages (about a third of the time otherwise).
 pub(crate) fn run(
     costs: &CostSource,
@@ -41,11 +49,11 @@ pub(crate) fn run(
     opts: &DenseOptions,
     volume: &mut Vec<u16>,
 ) -> DisparityMap {
-    let (w, h, np) = (costs.w, costs.h, costs.np);
+    let (w, h, np16) = (costs.w, costs.h, costs.np16);
     // Never read before written: the first pass to visit a row writes, the second adds.
-    volume.resize(w * h * np, 0);
+    volume.resize(w * h * np16, 0);
     let rows: Vec<Mutex<Row>> = volume
-        .chunks_exact_mut(w * np)
+        .chunks_exact_mut(w * np16)
         .map(|s| {
             Mutex::new(Row {
                 s,
@@ -56,13 +64,13 @@ pub(crate) fn run(
         })
         .collect();
     let p2_lut = p2_table(opts);
-    let wta = WtaParams::new(opts, costs.min_disp, costs.nd);
+    let wta = WtaParams::new(opts, costs.min_disp, costs.nd, np16);
+    let p1 = opts.p1.min(255) as u8;
     let pass = |down: bool| {
-        let mut bufs = PassBuffers::new(w, np);
+        let mut bufs = PassBuffers::new(w, costs.np);
         let mut crow = costs.new_row(SENTINEL);
         for i in 0..h {
             let y = if down { i } else { h - 1 - i };
-            costs.row(y, &mut crow);
             let prev_y = if down { y.wrapping_sub(1) } else { y + 1 };
             let cur_img = &img[y * w..(y + 1) * w];
             let prev_img = if prev_y < h {
@@ -72,6 +80,9 @@ pub(crate) fn run(
             };
             let mut row = rows[y].lock().unwrap_or_else(|e| e.into_inner());
             let row = &mut *row;
+            if row.visits == 0 {
+                costs.row(y, &mut crow);
+            }
             aggregate_row(
                 &crow,
                 row.s,
@@ -79,10 +90,12 @@ pub(crate) fn run(
                 prev_img,
                 &mut bufs,
                 &p2_lut,
-                opts.p1,
+                p1,
                 opts.paths == Paths::Eight,
                 !down,
                 row.visits == 0,
+                costs.nd,
+                np16,
             );
             bufs.swap();
             row.visits += 1;
@@ -110,51 +123,48 @@ pub(crate) fn run(
 }
 
 /// `P2` for each grey-level difference along a path.
-fn p2_table(opts: &DenseOptions) -> [u16; 256] {
-    let mut t = [opts.p2; 256];
+fn p2_table(opts: &DenseOptions) -> [u8; 256] {
+    let p2 = opts.p2.min(255) as u8;
+    let mut t = [p2; 256];
     if opts.adaptive_p2 {
         for (di, v) in t.iter_mut().enumerate() {
-            let p = (opts.p2 as u32 * 8 / (8 + di as u32)) as u16;
-            *v = p.max(opts.p1 + 1);
+            let p = (p2 as u32 * 8 / (8 + di as u32)) as u8;
+            *v = p.max(opts.p1 as u8 + 1);
         }
     }
     t
 }
 
-/// One pass's path costs of the previous row (three directions: predecessor at
-/// `x − 1`, `x`, `x + 1` in the row before) and of the current one, each padded by one
-/// pixel at both ends (always zero, so paths start with `L = C`) and each pixel's
+/// One pass's path costs (bytes) of the previous row (three directions: predecessor
+/// at `x − 1`, `x`, `x + 1` in the row before) and of the current one, each padded by
+/// one pixel at both ends (always zero, so paths start with `L = C`) and each pixel's
 /// `np` values by one sentinel at both ends.
 struct PassBuffers {
     np: usize,
-    prev: [Vec<u16>; 3],
-    cur: [Vec<u16>; 3],
-    prev_min: [Vec<u16>; 3],
-    cur_min: [Vec<u16>; 3],
-    h_prev: Vec<u16>,
-    h_cur: Vec<u16>,
+    prev: [Vec<u8>; 3],
+    cur: [Vec<u8>; 3],
+    prev_min: [Vec<u8>; 3],
+    cur_min: [Vec<u8>; 3],
+    /// The horizontal path at the previous pixel of the row, `np` values.
+    h: Vec<u8>,
 }
 
 impl PassBuffers {
     fn new(w: usize, np: usize) -> Self {
         let stride = np + 2;
-        let mut row = vec![0u16; (w + 2) * stride];
+        let mut row = vec![0u8; (w + 2) * stride];
         for px in row.chunks_exact_mut(stride) {
             px[0] = SENTINEL;
             px[stride - 1] = SENTINEL;
         }
-        let mut h = vec![0u16; stride];
-        h[0] = SENTINEL;
-        h[stride - 1] = SENTINEL;
-        let mins = vec![0u16; w + 2];
+        let mins = vec![0u8; w + 2];
         PassBuffers {
             np,
             prev: [row.clone(), row.clone(), row.clone()],
             cur: [row.clone(), row.clone(), row],
             prev_min: [mins.clone(), mins.clone(), mins.clone()],
             cur_min: [mins.clone(), mins.clone(), mins],
-            h_prev: h.clone(),
-            h_cur: h,
+            h: vec![0u8; np],
         }
     }
 
@@ -164,89 +174,153 @@ impl PassBuffers {
     }
 }
 
-/// One step of `N` paths at one pixel, fused so that the costs and the sum are read
-/// and written once: `cur_n = C + min(prev_n(d), prev_n(d ± 1) + P1, min prev_n + P2_n)
-/// − min prev_n`, all added into `acc`; returns each `min_d cur_n`. `prev_n`, `cur_n`
-/// are padded by one sentinel on each side; `c.len()` is a whole number of chunks.
-///
-/// Bounds: `prev ≤ SENTINEL + P2`, so adding `P1` stays in `u16`; `v ≥ min prev`, so
-/// the subtraction does not wrap; real lanes stay ≤ 62 + P2 and 8 of them fit in
-/// `acc`, whose padding lanes (cost `SENTINEL`) saturate.
+/// One step of the horizontal path and `N` others at one pixel, fused so that the
+/// costs and the sum are read and written once:
+/// `cur_n = C + min(prev_n(d), prev_n(d ± 1) + P1, min prev_n + P2_n) − min prev_n`,
+/// all added into `acc` (stride `np16`, which may end half-way through the last byte
+/// chunk); returns each `min_d cur_n` and the horizontal one. `prev_n`, `cur_n` are
+/// padded by one sentinel on each side; `c.len()` is a whole number of byte chunks.
 #[inline(always)]
+#[allow(clippy::too_many_arguments)]
 fn pixel<L: Lanes, const N: usize>(
-    c: &[u16],
+    c: &[u8],
     acc: &mut [u16],
-    prev: [&[u16]; N],
-    pmin: [u16; N],
-    p2: [u16; N],
-    p1: u16,
-    cur: [&mut [u16]; N],
+    h: (&mut [u8], u8, u8),
+    prev: [&[u8]; N],
+    pmin: [u8; N],
+    p2: [u8; N],
+    p1: u8,
+    cur: [&mut [u8]; N],
     first: bool,
-) -> [u16; N] {
+    nd: usize,
+) -> ([u8; N], u8) {
     let np = c.len();
-    let [c0, c1, c2, c3] = pad4(cur);
-    let p1 = L::splat(p1);
-    let pm = |n: usize| L::splat(pmin[n % N]);
-    let lim = |n: usize| L::splat(pmin[n % N] + p2[n % N]);
-    let (pm0, pm1, pm2, pm3) = (pm(0), pm(1), pm(2), pm(3));
-    let (l0, l1, l2, l3) = (lim(0), lim(1), lim(2), lim(3));
-    let mut m = [L::splat(u16::MAX); 4];
-    for o in (0..np / LANES).map(|c| c * LANES) {
-        let cv = L::load(c, o);
-        let mut a = if first { L::splat(0) } else { L::load(acc, o) };
+    let np16 = acc.len();
+    let (h, h_pmin, h_p2) = h;
+    let [c0, c1, c2] = pad3(cur);
+    let p1 = L::B::splat(p1);
+    let pm = |n: usize| L::B::splat(pmin[n % N]);
+    // min L ≤ 62 and P2 ≤ 193 (checked by the options), so this does not saturate.
+    let lim = |n: usize| L::B::splat(pmin[n % N].saturating_add(p2[n % N]));
+    let (pm0, pm1, pm2) = (pm(0), pm(1), pm(2));
+    let (l0, l1, l2) = (lim(0), lim(1), lim(2));
+    let (h_pm, h_lim) = (
+        L::B::splat(h_pmin),
+        L::B::splat(h_pmin.saturating_add(h_p2)),
+    );
+    let mut m = [L::B::splat(u8::MAX); 4];
+    // The horizontal path reads what it wrote one pixel ago: it is kept in whole
+    // aligned chunks and its d ± 1 neighbours are made by lane shifts, because
+    // unaligned loads over fresh stores defeat store forwarding and stall.
+    let sentinel = L::B::splat(SENTINEL);
+    let mut h_before = sentinel;
+    let mut h_same = L::B::load(h, 0);
+    let six = L::splat(63);
+    for o in (0..np / BYTES).map(|c| c * BYTES) {
+        let has_hi = o + LANES < np16;
+        // First visit: costs from the cost row, sums from 0, stored as `sum << 6 | C`.
+        // Second visit: both from those words (padding lanes back to the sentinel).
+        let (cv, mut a_lo, mut a_hi) = if first {
+            (L::B::load(c, o), L::splat(0), L::splat(0))
+        } else {
+            let w_lo = L::load(acc, o);
+            let w_hi = if has_hi {
+                L::load(acc, o + LANES)
+            } else {
+                L::splat(u16::MAX)
+            };
+            let mut c_lo = w_lo.and(six);
+            let mut c_hi = w_hi.and(six);
+            if o + BYTES > nd {
+                let pad = |o: usize| L::iota(o as u16).lt(L::splat(nd as u16)).eq(L::splat(0));
+                c_lo = c_lo.select(pad(o), L::splat(SENTINEL as u16));
+                c_hi = c_hi.select(pad(o + LANES), L::splat(SENTINEL as u16));
+            }
+            (L::B::narrow(c_lo, c_hi), w_lo.shr6(), w_hi.shr6())
+        };
+        let h_after = if o + BYTES < np {
+            L::B::load(h, o + BYTES)
+        } else {
+            sentinel
+        };
+        let v = h_same
+            .min(h_same.shift_up(h_before).adds(p1))
+            .min(h_same.shift_down(h_after).adds(p1))
+            .min(h_lim);
+        let l = cv.adds(v.sub(h_pm));
+        l.store(h, o);
+        h_before = h_same;
+        h_same = h_after;
+        m[3] = m[3].min(l);
+        let (lo, hi) = l.widen();
+        let mut s_lo = lo;
+        let mut s_hi = hi;
         // Written out per direction (not a loop over `n`) so that the sums and minima
         // stay in registers.
         let l = lane_step(cv, prev[0], o, pm0, l0, p1, c0);
-        a = a.adds(l);
         m[0] = m[0].min(l);
-        let l = lane_step(cv, prev[1 % N], o, pm1, l1, p1, c1);
-        a = a.adds(l);
-        m[1] = m[1].min(l);
-        if N == 4 {
+        let (lo, hi) = l.widen();
+        s_lo = s_lo.add(lo);
+        s_hi = s_hi.add(hi);
+        if N == 3 {
+            let l = lane_step(cv, prev[1 % N], o, pm1, l1, p1, c1);
+            m[1] = m[1].min(l);
+            let (lo, hi) = l.widen();
+            s_lo = s_lo.add(lo);
+            s_hi = s_hi.add(hi);
             let l = lane_step(cv, prev[2 % N], o, pm2, l2, p1, c2);
-            a = a.adds(l);
             m[2] = m[2].min(l);
-            let l = lane_step(cv, prev[3 % N], o, pm3, l3, p1, c3);
-            a = a.adds(l);
-            m[3] = m[3].min(l);
+            let (lo, hi) = l.widen();
+            s_lo = s_lo.add(lo);
+            s_hi = s_hi.add(hi);
         }
-        a.store(acc, o);
+        a_lo = a_lo.add(s_lo);
+        a_hi = a_hi.add(s_hi);
+        if first {
+            let (c_lo, c_hi) = cv.widen();
+            let cap = L::splat(1023);
+            a_lo = a_lo.min(cap).shl6().or(c_lo.min(six));
+            a_hi = a_hi.min(cap).shl6().or(c_hi.min(six));
+        }
+        a_lo.store(acc, o);
+        if has_hi {
+            a_hi.store(acc, o + LANES);
+        }
     }
-    let mut r = [0u16; N];
+    let mut r = [0u8; N];
     for n in 0..N {
         r[n] = m[n].hmin();
     }
-    r
+    (r, m[3].hmin())
 }
 
-/// The `N` output rows as four, the missing ones empty (never touched when `N < 4`).
+/// The `N` output rows as three, the missing ones empty (never touched when `N < 3`).
 #[inline(always)]
-fn pad4<const N: usize>(cur: [&mut [u16]; N]) -> [&mut [u16]; 4] {
+fn pad3<const N: usize>(cur: [&mut [u8]; N]) -> [&mut [u8]; 3] {
     let mut it = cur.into_iter();
     [
-        it.next().unwrap_or(&mut []),
         it.next().unwrap_or(&mut []),
         it.next().unwrap_or(&mut []),
         it.next().unwrap_or(&mut []),
     ]
 }
 
-/// One chunk of `LANES` disparities of one path; see [`pixel`] for the bounds.
+/// One chunk of 32 disparities of one path; see [`pixel`] for the bounds.
 #[inline(always)]
-fn lane_step<L: Lanes>(
-    cv: L,
-    prev: &[u16],
+fn lane_step<B: Bytes<W>, W>(
+    cv: B,
+    prev: &[u8],
     o: usize,
-    pmin: L,
-    lim: L,
-    p1: L,
-    cur: &mut [u16],
-) -> L {
-    let lower = L::load(prev, o);
-    let same = L::load(prev, o + 1);
-    let upper = L::load(prev, o + 2);
-    let v = same.min(lower.add(p1)).min(upper.add(p1)).min(lim);
-    let l = cv.add(v).sub(pmin);
+    pmin: B,
+    lim: B,
+    p1: B,
+    cur: &mut [u8],
+) -> B {
+    let lower = B::load(prev, o);
+    let same = B::load(prev, o + 1);
+    let upper = B::load(prev, o + 2);
+    let v = same.min(lower.adds(p1)).min(upper.adds(p1)).min(lim);
+    let l = cv.adds(v.sub(pmin));
     l.store(cur, o + 1);
     l
 }
@@ -255,31 +329,34 @@ lanes_fn! {
     /// Aggregates one row of one pass into `s`. `reverse`: the pass walks right to
     /// left (and, by the caller, bottom to top).
     fn aggregate_row<L>(
-        crow: &[u16],
+        crow: &[u8],
         s: &mut [u16],
         img: &[u8],
         prev_img: &[u8],
         bufs: &mut PassBuffers,
-        p2_lut: &[u16; 256],
-        p1: u16,
+        p2_lut: &[u8; 256],
+        p1: u8,
         eight: bool,
         reverse: bool,
         first: bool,
+        nd: usize,
+        np16: usize,
     ) {
         let w = img.len();
         let np = bufs.np;
         let stride = np + 2;
-        let PassBuffers { prev, cur, prev_min, cur_min, h_prev, h_cur, .. } = bufs;
+        let PassBuffers { prev, cur, prev_min, cur_min, h, .. } = bufs;
         let [prev0, prev1, prev2] = &*prev;
         let [cur0, cur1, cur2] = cur;
         // The horizontal path restarts at each row's first pixel.
-        h_prev[1..np + 1].fill(0);
-        let mut h_min = 0u16;
+        h.fill(0);
+        let mut h_min = 0u8;
         let mut last_i = 0u8;
         for i in 0..w {
             let x = if reverse { w - 1 - i } else { i };
+            // Unused on the second visit, which reads the costs back from `s`.
             let c = &crow[x * np..(x + 1) * np];
-            let acc = &mut s[x * np..(x + 1) * np];
+            let acc = &mut s[x * np16..(x + 1) * np16];
             let ix = img[x];
             let p2h = if i == 0 { p2_lut[0] } else { p2_lut[ix.abs_diff(last_i) as usize] };
             last_i = ix;
@@ -291,45 +368,42 @@ lanes_fn! {
             };
             let cx = (x + 1) * stride..(x + 2) * stride;
             if eight {
-                let m = pixel::<L, 4>(
+                let (m, hm) = pixel::<L, 3>(
                     c,
                     acc,
+                    (&mut h[..], h_min, p2h),
                     [
-                        &h_prev[..],
                         &prev0[x * stride..(x + 1) * stride],
                         &prev1[(x + 1) * stride..(x + 2) * stride],
                         &prev2[(x + 2) * stride..(x + 3) * stride],
                     ],
-                    [h_min, prev_min[0][x], prev_min[1][x + 1], prev_min[2][x + 2]],
-                    [p2h, p2v(0), p2v(1), p2v(2)],
+                    [prev_min[0][x], prev_min[1][x + 1], prev_min[2][x + 2]],
+                    [p2v(0), p2v(1), p2v(2)],
                     p1,
-                    [
-                        &mut h_cur[..],
-                        &mut cur0[cx.clone()],
-                        &mut cur1[cx.clone()],
-                        &mut cur2[cx],
-                    ],
+                    [&mut cur0[cx.clone()], &mut cur1[cx.clone()], &mut cur2[cx]],
                     first,
+                    nd,
                 );
-                h_min = m[0];
-                cur_min[0][x + 1] = m[1];
-                cur_min[1][x + 1] = m[2];
-                cur_min[2][x + 1] = m[3];
+                h_min = hm;
+                cur_min[0][x + 1] = m[0];
+                cur_min[1][x + 1] = m[1];
+                cur_min[2][x + 1] = m[2];
             } else {
-                let m = pixel::<L, 2>(
+                let (m, hm) = pixel::<L, 1>(
                     c,
                     acc,
-                    [&h_prev[..], &prev1[(x + 1) * stride..(x + 2) * stride]],
-                    [h_min, prev_min[1][x + 1]],
-                    [p2h, p2v(1)],
+                    (&mut h[..], h_min, p2h),
+                    [&prev1[(x + 1) * stride..(x + 2) * stride]],
+                    [prev_min[1][x + 1]],
+                    [p2v(1)],
                     p1,
-                    [&mut h_cur[..], &mut cur1[cx]],
+                    [&mut cur1[cx]],
                     first,
+                    nd,
                 );
-                h_min = m[0];
-                cur_min[1][x + 1] = m[1];
+                h_min = hm;
+                cur_min[1][x + 1] = m[0];
             }
-            std::mem::swap(h_prev, h_cur);
         }
     }
 }

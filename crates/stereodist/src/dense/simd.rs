@@ -1,13 +1,22 @@
 //! Run-time choice between a plain and an AVX2 build of the hot loops, on stable Rust.
 //!
 //! The default x86-64 target only assumes SSE2 (8 `u16` lanes); nearly every machine
-//! that runs this has AVX2 (16 lanes), which roughly halves the time of the
-//! aggregation loops. [`simd_fn!`] writes a function's body once and compiles it
-//! twice: as an `#[inline(always)]` inner function, called directly, and inlined into
-//! a `#[target_feature(enable = "avx2")]` wrapper that is called when the CPU has
-//! AVX2. This is what the `multiversion` crate does; 20 lines do not justify a
-//! dependency. Everything the body calls in its inner loops must be
-//! `#[inline(always)]` so that it is compiled with the wrapper's features too.
+//! that runs this has AVX2 (16 lanes), which roughly halves the time of the hot loops.
+//! [`simd_fn!`] writes a function's body once and compiles it twice: as an
+//! `#[inline(always)]` inner function, called directly, and inlined into a
+//! `#[target_feature(enable = "avx2")]` wrapper that is called when the CPU has AVX2
+//! (what the `multiversion` crate does; 20 lines do not justify a dependency). That
+//! suits loops over slices, which LLVM vectorises by itself. The kernels that work in
+//! registers (SGM's paths, the winner-takes-all) go through [`lanes_fn!`] instead:
+//! they are generic over a vector type, [`Lanes`] and its byte companion [`Bytes`],
+//! with a portable array implementation and an AVX2 one written with `std::arch`
+//! intrinsics, because LLVM turns the array versions of comparisons and selects into
+//! scalar code. Everything the bodies call must be `#[inline(always)]` so that it is
+//! compiled with the wrapper's features.
+
+// Per-lane loops over fixed-size arrays are the point of the portable vectors below:
+// they unroll into one SIMD instruction each, which iterator chains obscure.
+#![allow(clippy::needless_range_loop)]
 
 /// Defines `fn NAME(args) -> ret { body }` with a plain and an AVX2 build, the AVX2 one
 /// taken when the CPU has it. Arguments must be plain identifiers; no generics.
@@ -65,6 +74,8 @@ pub(crate) const LANES: usize = 16;
 /// intrinsics). The portable build vectorises the arithmetic well but scalarises
 /// comparisons and selects, hence the explicit AVX2 one.
 pub(crate) trait Lanes: Copy {
+    /// Thirty-two `u8` lanes: the same register width, twice the lanes.
+    type B: Bytes<Self>;
     fn splat(v: u16) -> Self;
     /// `s[o..o + 16]`; panics when out of range, like slice indexing.
     fn load(s: &[u16], o: usize) -> Self;
@@ -72,20 +83,128 @@ pub(crate) trait Lanes: Copy {
     fn min(self, b: Self) -> Self;
     /// Wrapping.
     fn add(self, b: Self) -> Self;
-    /// Wrapping.
-    fn sub(self, b: Self) -> Self;
-    /// Saturating.
-    fn adds(self, b: Self) -> Self;
     /// All ones where `self == b`.
     fn eq(self, b: Self) -> Self;
     /// All ones where `self < b` (unsigned).
     fn lt(self, b: Self) -> Self;
     fn or(self, b: Self) -> Self;
+    fn and(self, b: Self) -> Self;
+    fn shl6(self) -> Self;
+    fn shr6(self) -> Self;
     /// `mask ? a : self` per lane; `mask` lanes are all ones or all zeros.
     fn select(self, mask: Self, a: Self) -> Self;
     /// `base, base + 1, …, base + 15` (wrapping).
     fn iota(base: u16) -> Self;
     fn hmin(self) -> u16;
+}
+
+/// Thirty-two `u8` lanes, the byte companion of a [`Lanes`] type `W`.
+pub(crate) trait Bytes<W>: Copy {
+    fn splat(v: u8) -> Self;
+    /// `s[o..o + 32]`; panics when out of range.
+    fn load(s: &[u8], o: usize) -> Self;
+    fn store(self, s: &mut [u8], o: usize);
+    fn min(self, b: Self) -> Self;
+    /// Saturating.
+    fn adds(self, b: Self) -> Self;
+    /// Wrapping.
+    fn sub(self, b: Self) -> Self;
+    fn hmin(self) -> u8;
+    /// `[before[31], self[0], …, self[30]]`.
+    fn shift_up(self, before: Self) -> Self;
+    /// `[self[1], …, self[31], after[0]]`.
+    fn shift_down(self, after: Self) -> Self;
+    /// Lanes 0..16 and 16..32 as `u16`.
+    fn widen(self) -> (W, W);
+    /// The inverse of `widen`, saturating each `u16` to 255.
+    fn narrow(lo: W, hi: W) -> Self;
+}
+
+/// Lanes of a [`Bytes`] vector.
+pub(crate) const BYTES: usize = 2 * LANES;
+
+/// Thirty-two `u8` lanes as an array.
+#[derive(Clone, Copy)]
+#[repr(transparent)]
+pub(crate) struct B8(pub(crate) [u8; BYTES]);
+
+impl B8 {
+    #[inline(always)]
+    fn zip(self, b: B8, f: impl Fn(u8, u8) -> u8) -> B8 {
+        let mut r = [0u8; BYTES];
+        for i in 0..BYTES {
+            r[i] = f(self.0[i], b.0[i]);
+        }
+        B8(r)
+    }
+}
+
+impl Bytes<V> for B8 {
+    #[inline(always)]
+    fn splat(v: u8) -> B8 {
+        B8([v; BYTES])
+    }
+    #[inline(always)]
+    fn load(s: &[u8], o: usize) -> B8 {
+        B8(s[o..o + BYTES].try_into().expect("whole chunk"))
+    }
+    #[inline(always)]
+    fn store(self, s: &mut [u8], o: usize) {
+        s[o..o + BYTES].copy_from_slice(&self.0);
+    }
+    #[inline(always)]
+    fn min(self, b: B8) -> B8 {
+        self.zip(b, |x, y| x.min(y))
+    }
+    #[inline(always)]
+    fn adds(self, b: B8) -> B8 {
+        self.zip(b, |x, y| x.saturating_add(y))
+    }
+    #[inline(always)]
+    fn sub(self, b: B8) -> B8 {
+        self.zip(b, |x, y| x.wrapping_sub(y))
+    }
+    #[inline(always)]
+    fn hmin(self) -> u8 {
+        let mut m = self.0[0];
+        for i in 1..BYTES {
+            m = m.min(self.0[i]);
+        }
+        m
+    }
+    #[inline(always)]
+    fn shift_up(self, before: B8) -> B8 {
+        let mut r = [0u8; BYTES];
+        r[0] = before.0[BYTES - 1];
+        r[1..].copy_from_slice(&self.0[..BYTES - 1]);
+        B8(r)
+    }
+    #[inline(always)]
+    fn shift_down(self, after: B8) -> B8 {
+        let mut r = [0u8; BYTES];
+        r[..BYTES - 1].copy_from_slice(&self.0[1..]);
+        r[BYTES - 1] = after.0[0];
+        B8(r)
+    }
+    #[inline(always)]
+    fn widen(self) -> (V, V) {
+        let mut lo = [0u16; LANES];
+        let mut hi = [0u16; LANES];
+        for i in 0..LANES {
+            lo[i] = self.0[i] as u16;
+            hi[i] = self.0[i + LANES] as u16;
+        }
+        (V(lo), V(hi))
+    }
+    #[inline(always)]
+    fn narrow(lo: V, hi: V) -> B8 {
+        let mut r = [0u8; BYTES];
+        for i in 0..LANES {
+            r[i] = lo.0[i].min(255) as u8;
+            r[i + LANES] = hi.0[i].min(255) as u8;
+        }
+        B8(r)
+    }
 }
 
 /// Sixteen `u16` lanes as an array, passed by value so that LLVM keeps them in
@@ -106,6 +225,7 @@ impl V {
 }
 
 impl Lanes for V {
+    type B = B8;
     #[inline(always)]
     fn splat(v: u16) -> V {
         V([v; LANES])
@@ -127,14 +247,6 @@ impl Lanes for V {
         self.zip(b, |x, y| x.wrapping_add(y))
     }
     #[inline(always)]
-    fn sub(self, b: V) -> V {
-        self.zip(b, |x, y| x.wrapping_sub(y))
-    }
-    #[inline(always)]
-    fn adds(self, b: V) -> V {
-        self.zip(b, |x, y| x.saturating_add(y))
-    }
-    #[inline(always)]
     fn eq(self, b: V) -> V {
         self.zip(b, |x, y| if x == y { u16::MAX } else { 0 })
     }
@@ -145,6 +257,18 @@ impl Lanes for V {
     #[inline(always)]
     fn or(self, b: V) -> V {
         self.zip(b, |x, y| x | y)
+    }
+    #[inline(always)]
+    fn and(self, b: V) -> V {
+        self.zip(b, |x, y| x & y)
+    }
+    #[inline(always)]
+    fn shl6(self) -> V {
+        self.zip(self, |x, _| x << 6)
+    }
+    #[inline(always)]
+    fn shr6(self) -> V {
+        self.zip(self, |x, _| x >> 6)
     }
     #[inline(always)]
     fn select(self, mask: V, a: V) -> V {
@@ -177,8 +301,89 @@ pub(crate) use avx2::A;
 
 #[cfg(target_arch = "x86_64")]
 mod avx2 {
-    use super::{Lanes, LANES};
+    use super::{Bytes, Lanes, BYTES, LANES};
     use std::arch::x86_64::*;
+
+    /// Thirty-two `u8` lanes in one AVX2 register; used only as [`A`] is.
+    #[derive(Clone, Copy)]
+    pub(crate) struct A8(__m256i);
+
+    impl Bytes<A> for A8 {
+        #[inline(always)]
+        fn splat(v: u8) -> A8 {
+            unsafe { A8(_mm256_set1_epi8(v as i8)) }
+        }
+        #[inline(always)]
+        fn load(s: &[u8], o: usize) -> A8 {
+            let s = &s[o..o + BYTES];
+            // SAFETY: `s` holds 32 bytes; unaligned loads are allowed.
+            unsafe { A8(_mm256_loadu_si256(s.as_ptr() as *const __m256i)) }
+        }
+        #[inline(always)]
+        fn store(self, s: &mut [u8], o: usize) {
+            let s = &mut s[o..o + BYTES];
+            // SAFETY: as in `load`.
+            unsafe { _mm256_storeu_si256(s.as_mut_ptr() as *mut __m256i, self.0) }
+        }
+        #[inline(always)]
+        fn min(self, b: A8) -> A8 {
+            unsafe { A8(_mm256_min_epu8(self.0, b.0)) }
+        }
+        #[inline(always)]
+        fn adds(self, b: A8) -> A8 {
+            unsafe { A8(_mm256_adds_epu8(self.0, b.0)) }
+        }
+        #[inline(always)]
+        fn sub(self, b: A8) -> A8 {
+            unsafe { A8(_mm256_sub_epi8(self.0, b.0)) }
+        }
+        #[inline(always)]
+        fn hmin(self) -> u8 {
+            unsafe {
+                let m = _mm_min_epu8(
+                    _mm256_castsi256_si128(self.0),
+                    _mm256_extracti128_si256::<1>(self.0),
+                );
+                // Bytes → u16 pairs: the minimum of the two bytes of each pair.
+                let m = _mm_min_epu8(m, _mm_srli_epi16::<8>(m));
+                let m = _mm_and_si128(m, _mm_set1_epi16(0xff));
+                _mm_extract_epi16::<0>(_mm_minpos_epu16(m)) as u8
+            }
+        }
+        #[inline(always)]
+        fn shift_up(self, before: A8) -> A8 {
+            unsafe {
+                // [before.hi, self.lo], then per 128-bit half (self : t) >> 15 bytes.
+                let t = _mm256_permute2x128_si256::<0x03>(self.0, before.0);
+                A8(_mm256_alignr_epi8::<15>(self.0, t))
+            }
+        }
+        #[inline(always)]
+        fn shift_down(self, after: A8) -> A8 {
+            unsafe {
+                // [self.hi, after.lo], then per 128-bit half (t : self) >> 1 byte.
+                let t = _mm256_permute2x128_si256::<0x21>(self.0, after.0);
+                A8(_mm256_alignr_epi8::<1>(t, self.0))
+            }
+        }
+        #[inline(always)]
+        fn widen(self) -> (A, A) {
+            unsafe {
+                (
+                    A(_mm256_cvtepu8_epi16(_mm256_castsi256_si128(self.0))),
+                    A(_mm256_cvtepu8_epi16(_mm256_extracti128_si256::<1>(self.0))),
+                )
+            }
+        }
+        #[inline(always)]
+        fn narrow(lo: A, hi: A) -> A8 {
+            unsafe {
+                // packus interleaves the 128-bit halves; put them back in order.
+                let p = _mm256_packus_epi16(lo.0, hi.0);
+                A8(_mm256_permute4x64_epi64::<0xd8>(p))
+            }
+        }
+    }
 
     /// Sixteen `u16` lanes in one AVX2 register.
     ///
@@ -190,6 +395,7 @@ mod avx2 {
     pub(crate) struct A(__m256i);
 
     impl Lanes for A {
+        type B = A8;
         #[inline(always)]
         fn splat(v: u16) -> A {
             unsafe { A(_mm256_set1_epi16(v as i16)) }
@@ -215,14 +421,6 @@ mod avx2 {
             unsafe { A(_mm256_add_epi16(self.0, b.0)) }
         }
         #[inline(always)]
-        fn sub(self, b: A) -> A {
-            unsafe { A(_mm256_sub_epi16(self.0, b.0)) }
-        }
-        #[inline(always)]
-        fn adds(self, b: A) -> A {
-            unsafe { A(_mm256_adds_epu16(self.0, b.0)) }
-        }
-        #[inline(always)]
         fn eq(self, b: A) -> A {
             unsafe { A(_mm256_cmpeq_epi16(self.0, b.0)) }
         }
@@ -240,6 +438,18 @@ mod avx2 {
         #[inline(always)]
         fn or(self, b: A) -> A {
             unsafe { A(_mm256_or_si256(self.0, b.0)) }
+        }
+        #[inline(always)]
+        fn and(self, b: A) -> A {
+            unsafe { A(_mm256_and_si256(self.0, b.0)) }
+        }
+        #[inline(always)]
+        fn shl6(self) -> A {
+            unsafe { A(_mm256_slli_epi16::<6>(self.0)) }
+        }
+        #[inline(always)]
+        fn shr6(self) -> A {
+            unsafe { A(_mm256_srli_epi16::<6>(self.0)) }
         }
         #[inline(always)]
         fn select(self, mask: A, a: A) -> A {

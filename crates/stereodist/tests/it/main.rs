@@ -1,7 +1,9 @@
 //! One integration-test binary for the library (one link step on 2 cores).
 
 mod common;
+mod dense;
 mod formats;
 mod measure;
+mod output;
 mod real_data;
 mod render;
