@@ -156,10 +156,35 @@ pub fn check_size(what: &str, width: u64, height: u64) -> Result<()> {
     Ok(())
 }
 
+/// A decoder for an encoded picture (PNG or JPEG) whose header has been read and whose
+/// size has been checked against [`MAX_PIXELS`], with that size: nothing is allocated
+/// for the pixels yet.
+pub(crate) fn open_decoder<'a>(
+    bytes: &'a [u8],
+    what: &Path,
+) -> Result<(impl ::image::ImageDecoder + 'a, u32, u32)> {
+    use ::image::ImageDecoder;
+    let reader = ::image::ImageReader::new(Cursor::new(bytes))
+        .with_guessed_format()
+        .map_err(|e| Error::io(what, e))?;
+    if reader.format().is_none() {
+        return Err(Error::Decode {
+            path: what.to_path_buf(),
+            message: "not a PNG or JPEG file".into(),
+        });
+    }
+    let decoder = reader.into_decoder().map_err(|e| Error::Decode {
+        path: what.to_path_buf(),
+        message: e.to_string(),
+    })?;
+    let (w, h) = decoder.dimensions();
+    check_size(&what.display().to_string(), w as u64, h as u64)?;
+    Ok((decoder, w, h))
+}
+
 /// Decodes an encoded picture (PNG or JPEG) to grey, refusing oversized headers first.
 /// `what` names the source in errors (usually the file's path).
 pub fn decode_gray(bytes: &[u8], what: &Path) -> Result<GrayImage> {
-    use ::image::ImageDecoder;
     let decode_err = |e: ::image::ImageError| Error::Decode {
         path: what.to_path_buf(),
         message: e.to_string(),
@@ -176,18 +201,7 @@ pub fn decode_gray(bytes: &[u8], what: &Path) -> Result<GrayImage> {
             return Ok(img);
         }
     }
-    let reader = ::image::ImageReader::new(Cursor::new(bytes))
-        .with_guessed_format()
-        .map_err(|e| Error::io(what, e))?;
-    if reader.format().is_none() {
-        return Err(Error::Decode {
-            path: what.to_path_buf(),
-            message: "not a PNG or JPEG file".into(),
-        });
-    }
-    let decoder = reader.into_decoder().map_err(decode_err)?;
-    let (w, h) = decoder.dimensions();
-    check_size(&what.display().to_string(), w as u64, h as u64)?;
+    let (decoder, _, _) = open_decoder(bytes, what)?;
     let dynamic = ::image::DynamicImage::from_decoder(decoder).map_err(decode_err)?;
     Ok(to_gray(&dynamic))
 }

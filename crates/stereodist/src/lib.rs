@@ -28,6 +28,11 @@
 //! constants from flags, a calibration file or EXIF, [`measure_point`] measures, and
 //! [`between`] gives the size of an object from two measured points.
 //!
+//! The whole scene: [`compute_disparity`] (semi-global matching or block matching,
+//! left-right checked, holes left invalid unless asked), [`write_depth_outputs`] for
+//! disparity/depth PFM, 16-bit millimetre PNG, colour maps and PLY point clouds, and
+//! [`evaluate`] / [`score`] for the metrics of the Middlebury and KITTI benchmarks.
+//!
 //! # Conventions
 //!
 //! - **Pixels**: `x` runs right, `y` down; pixel centres are at whole numbers, so the

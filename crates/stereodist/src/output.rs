@@ -233,18 +233,7 @@ pub fn decode_rgb(bytes: &[u8], what: &Path) -> Result<Option<RgbPicture>> {
         path: what.to_path_buf(),
         message: e.to_string(),
     };
-    let reader = ::image::ImageReader::new(Cursor::new(bytes))
-        .with_guessed_format()
-        .map_err(|e| Error::io(what, e))?;
-    if reader.format().is_none() {
-        return Err(Error::Decode {
-            path: what.to_path_buf(),
-            message: "not a PNG or JPEG file".into(),
-        });
-    }
-    let decoder = reader.into_decoder().map_err(decode_err)?;
-    let (w, h) = decoder.dimensions();
-    check_size(&what.display().to_string(), w as u64, h as u64)?;
+    let (decoder, w, h) = crate::image::open_decoder(bytes, what)?;
     if !decoder.color_type().has_color() {
         return Ok(None);
     }
