@@ -333,24 +333,20 @@ fn zncc_costs(
         *v -= mean as f32;
         norm_a += (k * *v * *v) as f64;
     }
-    // The strip, relative to the patch mean, with its squares; padded so that every
-    // block of LANES candidates can be read as a whole.
+    // The strip, relative to the patch mean, padded so that every block of LANES
+    // candidates can be read as a whole.
     let stride = span + LANES;
     let mut strip = vec![0.0f32; w * stride];
-    let mut strip2 = vec![0.0f32; w * stride];
     for r in 0..w {
         let src = &b.row(yb + r - h)[xb0 - h..xb0 - h + span];
-        for (i, &v) in src.iter().enumerate() {
-            let t = v - mean as f32;
-            strip[r * stride + i] = t;
-            strip2[r * stride + i] = t * t;
+        for (t, &v) in strip[r * stride..].iter_mut().zip(src) {
+            *t = v - mean as f32;
         }
     }
     let mut sb = vec![0.0f32; n];
     let mut sbb = vec![0.0f32; n];
     let acc = Accumulate {
         strip: &strip,
-        strip2: &strip2,
         stride,
         w,
         ws,
@@ -377,7 +373,6 @@ const LANES: usize = 16;
 /// over the window, `b` read from the padded strip at column `k + c`.
 struct Accumulate<'a> {
     strip: &'a [f32],
-    strip2: &'a [f32],
     stride: usize,
     w: usize,
     ws: &'a [f32],
@@ -403,17 +398,15 @@ impl Accumulate<'_> {
             let mut s2 = [0.0f32; LANES];
             for r in 0..w {
                 let row = &self.strip[r * stride..(r + 1) * stride];
-                let row2 = &self.strip2[r * stride..(r + 1) * stride];
                 for c in 0..w {
                     let k = self.ws[r * w + c];
                     let ka = k * self.patch[r * w + c];
                     let bs: &[f32; LANES] = row[k0 + c..k0 + c + LANES].try_into().expect("padded");
-                    let bs2: &[f32; LANES] =
-                        row2[k0 + c..k0 + c + LANES].try_into().expect("padded");
                     for j in 0..LANES {
+                        let kb = k * bs[j];
                         acc[j] += ka * bs[j];
-                        s1[j] += k * bs[j];
-                        s2[j] += k * bs2[j];
+                        s1[j] += kb;
+                        s2[j] += kb * bs[j];
                     }
                 }
             }
@@ -440,23 +433,22 @@ impl Accumulate<'_> {
             let mut q1 = _mm256_setzero_ps();
             for r in 0..w {
                 let row = &self.strip[r * stride..(r + 1) * stride];
-                let row2 = &self.strip2[r * stride..(r + 1) * stride];
+                // In bounds: the strip is padded by LANES past every block start.
+                assert!(k0 + w - 1 + LANES <= row.len());
                 for c in 0..w {
                     let base = k0 + c;
-                    // In bounds: the strip is padded by LANES past every block start.
-                    assert!(base + LANES <= row.len());
                     let k = _mm256_set1_ps(self.ws[r * w + c]);
                     let ka = _mm256_set1_ps(self.ws[r * w + c] * self.patch[r * w + c]);
                     let b0 = _mm256_loadu_ps(row.as_ptr().add(base));
                     let b1 = _mm256_loadu_ps(row.as_ptr().add(base + 8));
-                    let c0 = _mm256_loadu_ps(row2.as_ptr().add(base));
-                    let c1 = _mm256_loadu_ps(row2.as_ptr().add(base + 8));
+                    let kb0 = _mm256_mul_ps(k, b0);
+                    let kb1 = _mm256_mul_ps(k, b1);
                     a0 = _mm256_fmadd_ps(ka, b0, a0);
                     a1 = _mm256_fmadd_ps(ka, b1, a1);
-                    p0 = _mm256_fmadd_ps(k, b0, p0);
-                    p1 = _mm256_fmadd_ps(k, b1, p1);
-                    q0 = _mm256_fmadd_ps(k, c0, q0);
-                    q1 = _mm256_fmadd_ps(k, c1, q1);
+                    p0 = _mm256_add_ps(p0, kb0);
+                    p1 = _mm256_add_ps(p1, kb1);
+                    q0 = _mm256_fmadd_ps(kb0, b0, q0);
+                    q1 = _mm256_fmadd_ps(kb1, b1, q1);
                 }
             }
             let mut buf = [0.0f32; LANES];
