@@ -356,7 +356,9 @@ fn decide(
                 "the dense map has no consistent value here: the point may be hidden in the right picture".to_string(),
             )
         }
-        (status, _, Some(ds)) if status != Status::Border => {
+        // Not where the window's own back-match failed: that is the mark of an occlusion,
+        // where the dense map has no better answer than the window.
+        (status, _, Some(ds)) if status != Status::Border && status != Status::Inconsistent => {
             let (d, sigma, window, quality) = refine_at(left, right, p, ds).unwrap_or((
                 ds,
                 limits::DENSE_SIGMA_PX,

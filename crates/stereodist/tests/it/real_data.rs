@@ -125,8 +125,8 @@ fn report_as(name: &str, method: &str, s: &PointStats) {
 
 // Thresholds sit just under the figures measured at the last change of the matcher
 // (see the closing notes), so that a regression fails. The targets (gross
-// errors ≤ 3 % among `ok`, ≥ 75 % `ok`, median ≤ 0.25 px / 0.5 px) are not all met
-// yet; the printed figures say where we stand.
+// errors ≤ 3 % among `ok`, ≥ 75 % `ok`, median ≤ 0.25 px / 0.5 px) are met on
+// Motorcycle, not yet on KITTI; the printed figures say where we stand.
 
 #[test]
 fn motorcycle_points() {
@@ -173,8 +173,8 @@ fn kitti_points() {
     }
 }
 
-const KITTI_MIN_OK: f64 = 0.65;
-const KITTI_MAX_GROSS: f64 = 0.05;
+const KITTI_MIN_OK: f64 = 0.62;
+const KITTI_MAX_GROSS: f64 = 0.04;
 const KITTI_MAX_MEDIAN: f64 = 0.70;
 
 /// The window matcher alone, for the record: what the dense cross-check adds.
