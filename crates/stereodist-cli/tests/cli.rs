@@ -1255,3 +1255,53 @@ fn depth_refuses_a_read_only_folder() {
     }
     std::fs::set_permissions(&out, std::fs::Permissions::from_mode(0o755)).unwrap();
 }
+
+// ---------------------------------------------------------------------------
+// eval
+// ---------------------------------------------------------------------------
+
+/// `../shared/data`, as the library's tests find it: missing fails in CI, skips elsewhere.
+fn shared_data() -> Option<PathBuf> {
+    let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data");
+    if dir.join("MANIFEST.md").exists() {
+        return Some(dir);
+    }
+    assert!(std::env::var_os("CI").is_none(), "{} is missing in CI", dir.display());
+    eprintln!("notice: {} not found, skipping", dir.display());
+    None
+}
+
+#[test]
+fn eval_prints_the_peers_metric_lines_and_json() {
+    let Some(data) = shared_data() else { return };
+    let case = data.join("middlebury/2001/tsukuba");
+    let case = path_str(&case);
+    let out = ok(&["eval", case, "--method", "sgm", "--runs", "1"]);
+    assert!(out.starts_with("case: tsukuba"), "{out}");
+    let names: Vec<&str> = out.lines().skip(1).filter_map(|l| l.split(':').next()).collect();
+    for metric in [
+        "sgm.time_ms_median",
+        "sgm.density_pct",
+        "sgm.bad1_raw_pct",
+        "sgm.bad2_raw_pct",
+        "sgm.bad4_raw_pct",
+        "sgm.d1_raw_pct",
+        "sgm.avgerr_raw_px",
+        "sgm.bad2_filled_pct",
+        "sgm.d1_filled_pct",
+        "sgm.avgerr_filled_px",
+    ] {
+        assert!(names.contains(&metric), "{metric} missing: {out}");
+    }
+    let bad2: f64 = out
+        .lines()
+        .find_map(|l| l.strip_prefix("sgm.bad2_filled_pct: "))
+        .and_then(|v| v.trim().parse().ok())
+        .expect("bad2 line");
+    // OpenCV's StereoSGBM reaches 3.10 % here; ours must stay below.
+    assert!(bad2 < 3.1, "{bad2}");
+    let v = json(&ok(&["eval", case, "--method", "bm", "--runs", "1", "--json"]));
+    assert!(v.to_string().contains("bm.bad2_filled_pct"), "{v}");
+    fails(&["eval", "/nonexistent/scene"], &["/nonexistent/scene"]);
+}
+
