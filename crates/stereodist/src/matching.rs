@@ -690,7 +690,7 @@ mod limits {
     pub const MAX_SIGMA_PX: f64 = 0.75;
     /// The second minimum must cost at least this much more than the best, relative...
     pub const MIN_UNIQUENESS: f64 = 0.15;
-    /// ...and absolutely, in units of the best cost's noise.
+    /// ...and absolutely, in units of the normalised cost (1 − ρ for ZNCC).
     pub const ABS_MARGIN: f64 = 0.004;
     /// Left-right check: how far the back-match may land, px.
     pub const LR_TOLERANCE_PX: i32 = 1;
