@@ -5,6 +5,7 @@ mod depth;
 mod eval;
 mod measure;
 mod output;
+mod rig;
 
 use clap::{Parser, Subcommand};
 use std::process::ExitCode;
@@ -32,6 +33,8 @@ enum Command {
     Depth(depth::DepthArgs),
     /// Score dense disparity (SGM, BM) against ground truth, as peer_opencv.py dense.
     Eval(eval::EvalArgs),
+    /// Read calibration files: show what they say, convert them to a stereodist rig file.
+    Rig(rig::RigArgs),
 }
 
 fn main() -> ExitCode {
@@ -41,6 +44,7 @@ fn main() -> ExitCode {
         Command::Measure(a) => measure::run(a),
         Command::Depth(a) => depth::run(a),
         Command::Eval(a) => eval::run(a),
+        Command::Rig(a) => rig::run(a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -5,8 +5,8 @@ use anyhow::{bail, Context, Result};
 use clap::Args;
 use std::path::{Path, PathBuf};
 use stereodist::{
-    between, load_pair, measure_points, Angle, Cost, FocalSpec, LeftPx, Length, MeasureOptions,
-    Method, RigSpec,
+    between, load_pair, load_stereo_photo, measure_points, Angle, CameraSource, Cost, FocalSpec,
+    LeftPx, Length, MeasureOptions, Method, RigSpec, SbsLayout, StereoKind,
 };
 
 /// Camera constants, shared by every command that turns pixels into metres.
@@ -153,10 +153,18 @@ impl MatchArgs {
 
 #[derive(Args, Debug)]
 pub struct MeasureArgs {
-    /// Left picture (PNG or JPEG).
+    /// Left picture (PNG or JPEG), or one stereo photograph: an MPO file, a .jps, or
+    /// a side-by-side / over-under picture with --sbs / --over-under.
     pub left: PathBuf,
-    /// Right picture (PNG or JPEG), same size as the left.
-    pub right: PathBuf,
+    /// Right picture (PNG or JPEG), same size as the left; omitted for a stereo photograph.
+    pub right: Option<PathBuf>,
+    /// The one picture holds both views side by side: `parallel` (left view on the
+    /// left half) or `cross` (left view on the right half, as in .jps files).
+    #[arg(long, value_name = "LAYOUT", value_parser = parse_sbs, conflicts_with_all = ["right", "over_under"])]
+    pub sbs: Option<SbsLayout>,
+    /// The one picture holds both views, the left view on top.
+    #[arg(long, conflicts_with = "right")]
+    pub over_under: bool,
     /// A point in the left picture, px: X,Y (pixel centres at integers). May repeat.
     #[arg(long = "at", value_name = "X,Y", value_parser = parse_point, allow_hyphen_values = true)]
     pub at: Vec<(f64, f64)>,
@@ -173,6 +181,14 @@ pub struct MeasureArgs {
     pub camera: CameraArgs,
     #[command(flatten)]
     pub matching: MatchArgs,
+}
+
+fn parse_sbs(s: &str) -> Result<SbsLayout, String> {
+    match s {
+        "parallel" => Ok(SbsLayout::Parallel),
+        "cross" => Ok(SbsLayout::Cross),
+        _ => Err(format!("'{s}': expected parallel or cross")),
+    }
 }
 
 pub fn parse_point(s: &str) -> Result<(f64, f64), String> {
@@ -263,9 +279,49 @@ pub fn run(a: MeasureArgs) -> Result<()> {
     if a.between && points.len() != 2 {
         bail!("--between needs exactly two points, found {}", points.len());
     }
-    let pair = load_pair(&a.left, &a.right)?;
+    let mut spec = a.camera.spec();
+    let mut baseline_note = None;
+    let pair = match &a.right {
+        Some(right) => load_pair(&a.left, right)?,
+        None => {
+            let layout = if a.over_under {
+                Some(SbsLayout::OverUnder)
+            } else {
+                a.sbs
+            };
+            let photo = load_stereo_photo(&a.left, layout)?;
+            if spec.baseline.is_none() && spec.calib.is_none() {
+                match (photo.baseline, photo.kind) {
+                    (Some(b), _) => {
+                        spec.baseline = Some(b);
+                        baseline_note = Some(format!(
+                            "baseline {} mm from the MPO's BaselineLength",
+                            b.mm()
+                        ));
+                    }
+                    (None, StereoKind::Mpo) => bail!(
+                        "{}: the MPO file records no baseline ({}); give --baseline with a unit, e.g. --baseline 3.5cm",
+                        a.left.display(),
+                        photo.description
+                    ),
+                    (None, _) => {}
+                }
+            }
+            if let Some(c) = photo.convergence.filter(|c| c.deg() != 0.0) {
+                eprintln!(
+                    "warning: {}: the camera recorded a convergence angle of {}°, which measure does not correct; distances assume parallel cameras",
+                    a.left.display(),
+                    c.deg()
+                );
+            }
+            photo.pair
+        }
+    };
     let (w, h) = (pair.left.width(), pair.left.height());
-    let rig = a.camera.spec().build(w, h, Some(&pair.left_bytes))?;
+    let mut rig = spec.build(w, h, Some(&pair.left_bytes))?;
+    if let Some(note) = baseline_note {
+        rig.source = CameraSource(format!("{}, {note}", rig.source.0));
+    }
     let opts = a.matching.options(w);
     let pixels: Vec<LeftPx> = points.iter().map(|p| LeftPx::new(p.x, p.y)).collect();
     for (p, px) in points.iter().zip(&pixels) {

@@ -1266,7 +1266,11 @@ fn shared_data() -> Option<PathBuf> {
     if dir.join("MANIFEST.md").exists() {
         return Some(dir);
     }
-    assert!(std::env::var_os("CI").is_none(), "{} is missing in CI", dir.display());
+    assert!(
+        std::env::var_os("CI").is_none(),
+        "{} is missing in CI",
+        dir.display()
+    );
     eprintln!("notice: {} not found, skipping", dir.display());
     None
 }
@@ -1278,7 +1282,11 @@ fn eval_prints_the_peers_metric_lines_and_json() {
     let case = path_str(&case);
     let out = ok(&["eval", case, "--method", "sgm", "--runs", "1"]);
     assert!(out.starts_with("case: tsukuba"), "{out}");
-    let names: Vec<&str> = out.lines().skip(1).filter_map(|l| l.split(':').next()).collect();
+    let names: Vec<&str> = out
+        .lines()
+        .skip(1)
+        .filter_map(|l| l.split(':').next())
+        .collect();
     for metric in [
         "sgm.time_ms_median",
         "sgm.density_pct",
@@ -1300,8 +1308,169 @@ fn eval_prints_the_peers_metric_lines_and_json() {
         .expect("bad2 line");
     // OpenCV's StereoSGBM reaches 3.10 % here; ours must stay below.
     assert!(bad2 < 3.1, "{bad2}");
-    let v = json(&ok(&["eval", case, "--method", "bm", "--runs", "1", "--json"]));
+    let v = json(&ok(&[
+        "eval", case, "--method", "bm", "--runs", "1", "--json",
+    ]));
     assert!(v.to_string().contains("bm.bad2_filled_pct"), "{v}");
     fails(&["eval", "/nonexistent/scene"], &["/nonexistent/scene"]);
 }
 
+// ---------------------------------------------------------------------------
+// stereo photographs (MPO, side by side)
+// ---------------------------------------------------------------------------
+
+#[test]
+fn measure_on_an_mpo_file_alone() {
+    let Some(data) = shared_data() else { return };
+    let mpo = data.join("mpo/frozenpond.mpo");
+    let mpo = path_str(&mpo);
+    let v = json(&ok(&[
+        "measure",
+        mpo,
+        "--baseline",
+        "3.5cm",
+        "--hfov",
+        "60deg",
+        "--at",
+        "320,240",
+        "--format",
+        "json",
+    ]));
+    let rows = v.as_array().unwrap();
+    assert_eq!(rows.len(), 1);
+    for f in JSON_FIELDS {
+        assert!(rows[0].get(f).is_some(), "field {f} missing: {v}");
+    }
+    assert_eq!(rows[0]["x"], 320.0);
+    assert!(rows[0]["camera_source"]
+        .as_str()
+        .unwrap()
+        .contains("--hfov"));
+    // The Nintendo 3DS records its baseline as "unknown": the user must give it.
+    fails(
+        &["measure", mpo, "--hfov", "60deg", "--at", "320,240"],
+        &["frozenpond.mpo", "MPO", "no baseline", "--baseline"],
+    );
+    // A layout flag with an MPO, or with a right picture: refused.
+    fails(
+        &[
+            "measure",
+            mpo,
+            "--sbs",
+            "parallel",
+            "--baseline",
+            "3.5cm",
+            "--hfov",
+            "60deg",
+            "--at",
+            "320,240",
+        ],
+        &["already holds two views"],
+    );
+    fails(
+        &["measure", mpo, mpo, "--over-under", "--at", "1,1"],
+        &["cannot be used with"],
+    );
+}
+
+#[test]
+fn measure_on_a_side_by_side_picture() {
+    let dir = TempDir::new("sbs");
+    // Two views of a textured picture 4 px apart, joined side by side.
+    let (l, r) = (textured(120, 80, 0), textured(120, 80, 4));
+    let mut joined = image::GrayImage::new(240, 80);
+    image::imageops::replace(&mut joined, &l, 0, 0);
+    image::imageops::replace(&mut joined, &r, 120, 0);
+    let sbs = dir.path("pair.png");
+    joined.save(&sbs).unwrap();
+    let sbs = path_str(&sbs);
+    let args = |layout: &'static str| {
+        vec![
+            "measure",
+            sbs,
+            "--sbs",
+            layout,
+            "--baseline",
+            "0.1m",
+            "--focal-px",
+            "100",
+            "--at",
+            "60,40",
+            "--format",
+            "json",
+        ]
+    };
+    let v = json(&ok(&args("parallel")));
+    let row = &v.as_array().unwrap()[0];
+    let d = row["disparity_px"].as_f64().unwrap();
+    assert!((d.abs() - 4.0).abs() < 0.5, "{row}");
+    // One picture without a layout: refused, saying what to give.
+    fails(
+        &[
+            "measure",
+            sbs,
+            "--baseline",
+            "0.1m",
+            "--focal-px",
+            "100",
+            "--at",
+            "60,40",
+        ],
+        &["pair.png", "--sbs"],
+    );
+    fails(
+        &["measure", sbs, "--sbs", "diagonal", "--at", "1,1"],
+        &["parallel or cross"],
+    );
+}
+
+// ---------------------------------------------------------------------------
+// rig
+// ---------------------------------------------------------------------------
+
+fn calib_fixture(name: &str) -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("../stereodist/tests/fixtures/calib")
+        .join(name)
+}
+
+#[test]
+fn rig_show_and_convert_round_trip() {
+    let yml = calib_fixture("opencv_stereo.yml");
+    let shown = ok(&["rig", "show", path_str(&yml)]);
+    for needle in [
+        "focal",
+        "principal point",
+        "baseline",
+        "rotation between the cameras",
+        "field of view",
+    ] {
+        assert!(shown.contains(needle), "{needle}: {shown}");
+    }
+    let dir = TempDir::new("rig");
+    let out = dir.path("rig.toml");
+    ok(&[
+        "rig",
+        "convert",
+        path_str(&yml),
+        "--unit",
+        "25mm",
+        "-o",
+        path_str(&out),
+    ]);
+    let again = ok(&["rig", "show", path_str(&out)]);
+    // 3.3449 chessboard squares of 25 mm.
+    assert!(again.contains("0.0836"), "{again}");
+    let (left, right) = (
+        calib_fixture("ros_left.yaml"),
+        calib_fixture("ros_right.yaml"),
+    );
+    assert!(ok(&["rig", "show", path_str(&left), "--right", path_str(&right)]).contains("ROS"));
+    fails(
+        &["rig", "show", "/nonexistent/calib.yml"],
+        &["/nonexistent/calib.yml"],
+    );
+    let bad = dir.path("bad.yml");
+    std::fs::write(&bad, "%YAML:1.0\nK1: !!opencv-matrix\n   rows: 2\n   cols: 3\n   dt: d\n   data: [1, 2, 3, 4, 5, 6]\n").unwrap();
+    fails(&["rig", "show", path_str(&bad)], &["missing key"]);
+}

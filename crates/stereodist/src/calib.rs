@@ -70,13 +70,20 @@ pub(crate) fn read_calib_text(path: &Path) -> Result<String> {
 /// Parses calibration text already in memory; `path` names it in errors and in the
 /// rig's camera source.
 pub fn parse_calib(text: &str, path: &Path, width: usize, height: usize) -> Result<Rig> {
-    let format = CalibFormat::detect(text).ok_or_else(|| {
-        Error::invalid(
+    let Some(format) = CalibFormat::detect(text) else {
+        // The stereo calibration formats (OpenCV, KITTI raw, our own rig file) give a rig
+        // directly when they describe a rectified or parallel pair.
+        if crate::stereo_calib::StereoFormat::detect(text).is_some() {
+            let calib = crate::stereo_calib::parse_stereo_calib(text, path)?;
+            calib.check_size(width, height)?;
+            return calib.to_rig();
+        }
+        return Err(Error::invalid(
             path.display().to_string(),
-            "unknown calibration format: expected Middlebury calib.txt (cam0=, cam1=, baseline=) \
-             or KITTI calib (P2:, P3:)",
-        )
-    })?;
+            "unknown calibration format: expected Middlebury calib.txt (cam0=, cam1=, baseline=), \
+             KITTI calib (P2:, P3:), OpenCV YAML/XML, KITTI calib_cam_to_cam.txt or a stereodist rig file",
+        ));
+    };
     crate::image::check_size(&path.display().to_string(), width as u64, height as u64)?;
     let cams = match format {
         CalibFormat::Middlebury => parse_middlebury(text, path, width, height)?,

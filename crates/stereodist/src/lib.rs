@@ -62,6 +62,7 @@ mod calib;
 mod camera;
 mod demo;
 mod dense;
+mod distortion;
 mod error;
 mod eval;
 mod exif;
@@ -73,8 +74,11 @@ mod measure;
 mod output;
 mod pfm;
 mod pixel;
+mod rectify;
 mod render;
 mod setup;
+mod stereo_calib;
+mod stereo_photo;
 mod truth;
 mod units;
 
@@ -90,6 +94,9 @@ pub use crate::demo::{
 pub use crate::dense::{
     compute_disparity, DenseCost, DenseMatcher, DenseMethod, DenseOptions, DisparityMap, Paths,
     MAX_DISPARITIES, MAX_PENALTY,
+};
+pub use crate::distortion::{
+    normalise, to_pixel, Distortion, UNDISTORT_MAX_ITERATIONS, UNDISTORT_TOLERANCE,
 };
 pub use crate::error::{Error, Result};
 pub use crate::eval::{eval_options, evaluate, fill_background, score, MethodReport, Score};
@@ -115,10 +122,24 @@ pub use crate::output::{
 };
 pub use crate::pfm::{decode_pfm, read_pfm, write_pfm};
 pub use crate::pixel::{CameraPoint, LeftPx, RightPx};
+pub use crate::rectify::{
+    camera_matrix, check_rotation, convergence_rotation, mat3_det, mat3_inverse, mat3_mul,
+    mat3_transpose, mat3_vec, rectify_convergence, remap, rodrigues, rotation_about_y,
+    rotation_vector, stereo_rectify, warp_homography, Mat3, Rectification, RectifiedCamera,
+    RectifyMap, RectifyMaps, IDENTITY, ROTATION_TOLERANCE,
+};
 pub use crate::render::{
     render_pair, render_view, MarkerBoard, Noise, RenderOptions, RenderedPair, Scene, Stripes,
     Surface, Texture, Vec3, FADE_FULL_PX, FADE_ZERO_PX,
 };
 pub use crate::setup::{load_pair, LoadedPair, RigSpec, FOCAL_OPTIONS};
+pub use crate::stereo_calib::{
+    load_ros_pair, load_stereo_calib, parse_ros_pair, parse_stereo_calib, DistortionModel, Keys,
+    Mat34, Mat4, Rectified, StereoCalibration, StereoFormat, TranslationUnit,
+};
+pub use crate::stereo_photo::{
+    has_mpf_segment, load_stereo_photo, parse_mpo, split_sbs, ByteOrder, MpAttributes, MpEntry,
+    RawRational, SbsLayout, StereoKind, StereoPhoto, StereoPicture, MP_TYPE_DISPARITY,
+};
 pub use crate::truth::{load_case, Case};
 pub use crate::units::{Angle, Length};

@@ -6,4 +6,7 @@ mod formats;
 mod measure;
 mod output;
 mod real_data;
+mod rectify;
 mod render;
+mod stereo_calib;
+mod stereo_photo;
