@@ -5,8 +5,9 @@ use anyhow::{bail, Context, Result};
 use clap::Args;
 use std::path::{Path, PathBuf};
 use stereodist::{
-    between, load_pair, load_stereo_photo, measure_points, Angle, CameraSource, Cost, FocalSpec,
-    LeftPx, Length, MeasureOptions, Method, RigSpec, SbsLayout, StereoKind,
+    between, load_pair, load_stereo_calib, load_stereo_photo, measure_points,
+    measure_points_calibrated, needs_rectification, rectification_of, Angle, CameraSource, Cost,
+    FocalSpec, LeftPx, Length, MeasureOptions, Method, RigSpec, SbsLayout, StereoKind,
 };
 
 /// Camera constants, shared by every command that turns pixels into metres.
@@ -318,16 +319,34 @@ pub fn run(a: MeasureArgs) -> Result<()> {
         }
     };
     let (w, h) = (pair.left.width(), pair.left.height());
-    let mut rig = spec.build(w, h, Some(&pair.left_bytes))?;
-    if let Some(note) = baseline_note {
-        rig.source = CameraSource(format!("{}, {note}", rig.source.0));
-    }
     let opts = a.matching.options(w);
     let pixels: Vec<LeftPx> = points.iter().map(|p| LeftPx::new(p.x, p.y)).collect();
     for (p, px) in points.iter().zip(&pixels) {
         px.check_inside(w, h).with_context(|| p.source.clone())?;
     }
-    let mut results = measure_points(&pair.left, &pair.right, &rig, &pixels, &opts)?;
+    // A calibration of cameras that are not rectified: measure in rectified pictures.
+    let unrectified = spec
+        .calib
+        .as_ref()
+        .and_then(|path| load_stereo_calib(path).ok())
+        .filter(|c| needs_rectification(c, w, h));
+    let (rig, mut results) = match unrectified {
+        Some(calib) => {
+            let mut rig = rectification_of(&calib, w, h)?.rig()?;
+            rig.source = CameraSource(format!("{}, rectified (Bouguet)", calib.source));
+            let results =
+                measure_points_calibrated(&pair.left, &pair.right, &calib, &pixels, &opts)?;
+            (rig, results)
+        }
+        None => {
+            let mut rig = spec.build(w, h, Some(&pair.left_bytes))?;
+            if let Some(note) = baseline_note {
+                rig.source = CameraSource(format!("{}, {note}", rig.source.0));
+            }
+            let results = measure_points(&pair.left, &pair.right, &rig, &pixels, &opts)?;
+            (rig, results)
+        }
+    };
     for (m, p) in results.iter_mut().zip(points) {
         m.label = p.label;
     }

@@ -1474,3 +1474,67 @@ fn rig_show_and_convert_round_trip() {
     std::fs::write(&bad, "%YAML:1.0\nK1: !!opencv-matrix\n   rows: 2\n   cols: 3\n   dt: d\n   data: [1, 2, 3, 4, 5, 6]\n").unwrap();
     fails(&["rig", "show", path_str(&bad)], &["missing key"]);
 }
+
+/// An unrectified calibration (OpenCV's, rotation and lens distortion): measure rectifies
+/// the pictures itself and reports positions in the original pictures.
+#[test]
+fn measure_with_an_unrectified_calibration_rectifies_first() {
+    let Some(data) = shared_data() else { return };
+    let dir = TempDir::new("rectified");
+    let rig = dir.path("board.toml");
+    let yml = calib_fixture("opencv_stereo.yml");
+    ok(&[
+        "rig",
+        "convert",
+        path_str(&yml),
+        "--unit",
+        "25mm",
+        "-o",
+        path_str(&rig),
+    ]);
+    let board = data.join("calibration/opencv_chessboard");
+    let (l, r) = (board.join("left01.jpg"), board.join("right01.jpg"));
+    let out = ok(&[
+        "measure",
+        path_str(&l),
+        path_str(&r),
+        "--calib",
+        path_str(&rig),
+        "--at",
+        "250,300",
+        "--max-disp",
+        "200",
+        "--format",
+        "json",
+    ]);
+    let v = json(&out);
+    let m = &v[0];
+    assert_eq!(m["x"], 250.0);
+    assert!(
+        m["camera_source"].as_str().unwrap().contains("rectified"),
+        "{m}"
+    );
+    assert!(
+        m["note"].as_str().unwrap().contains("rectified pictures"),
+        "{m}"
+    );
+    // The right camera sits lower and is rotated: its original row is not the left one's.
+    let yr = m["y_right"].as_f64().unwrap();
+    assert!((yr - 300.0).abs() > 1.0 && (yr - 300.0).abs() < 40.0, "{m}");
+    // The board is about 0.3 to 1.5 m away with 25 mm squares.
+    let z = m["distance_m"].as_f64().unwrap();
+    assert!(z > 0.3 && z < 1.5, "{m}");
+    // Without metres the calibration is refused.
+    fails(
+        &[
+            "measure",
+            path_str(&l),
+            path_str(&r),
+            "--calib",
+            path_str(&yml),
+            "--at",
+            "250,300",
+        ],
+        &["metres"],
+    );
+}

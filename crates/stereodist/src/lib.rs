@@ -74,6 +74,7 @@ mod measure;
 mod output;
 mod pfm;
 mod pixel;
+mod rectified;
 mod rectify;
 mod render;
 mod setup;
@@ -122,6 +123,7 @@ pub use crate::output::{
 };
 pub use crate::pfm::{decode_pfm, read_pfm, write_pfm};
 pub use crate::pixel::{CameraPoint, LeftPx, RightPx};
+pub use crate::rectified::{measure_points_calibrated, needs_rectification, rectification_of};
 pub use crate::rectify::{
     camera_matrix, check_rotation, convergence_rotation, mat3_det, mat3_inverse, mat3_mul,
     mat3_transpose, mat3_vec, rectify_convergence, remap, rodrigues, rotation_about_y,

@@ -760,9 +760,9 @@ fn load_calib_accepts_a_parallel_native_rig_file() {
         .unwrap_err()
         .to_string();
     assert!(e.contains("1280") && e.contains("640"), "{e}");
-    // OpenCV's T is in chessboard squares: refused until it is put in metres.
+    // OpenCV's cameras are rotated and distorted: a rig alone cannot describe them.
     let e = stereodist::load_calib(&fixture("opencv_stereo.yml"), 640, 480)
         .unwrap_err()
         .to_string();
-    assert!(e.contains("metres") && e.contains("T"), "{e}");
+    assert!(e.contains("not rectified"), "{e}");
 }
