@@ -6,8 +6,8 @@ use clap::Args;
 use std::path::{Path, PathBuf};
 use stereodist::{
     between, load_pair, load_stereo_calib, load_stereo_photo, measure_points,
-    measure_points_calibrated, needs_rectification, rectification_of, Angle, CameraSource, Cost,
-    FocalSpec, LeftPx, Length, MeasureOptions, Method, RigSpec, SbsLayout, StereoKind,
+    measure_points_calibrated, needs_rectification, Angle, CameraSource, Cost, FocalSpec, LeftPx,
+    Length, MeasureOptions, Method, RigSpec, SbsLayout, StereoKind,
 };
 
 /// Camera constants, shared by every command that turns pixels into metres.
@@ -331,13 +331,7 @@ pub fn run(a: MeasureArgs) -> Result<()> {
         .and_then(|path| load_stereo_calib(path).ok())
         .filter(|c| needs_rectification(c, w, h));
     let (rig, mut results) = match unrectified {
-        Some(calib) => {
-            let mut rig = rectification_of(&calib, w, h)?.rig()?;
-            rig.source = CameraSource(format!("{}, rectified (Bouguet)", calib.source));
-            let results =
-                measure_points_calibrated(&pair.left, &pair.right, &calib, &pixels, &opts)?;
-            (rig, results)
-        }
+        Some(calib) => measure_points_calibrated(&pair.left, &pair.right, &calib, &pixels, &opts)?,
         None => {
             let mut rig = spec.build(w, h, Some(&pair.left_bytes))?;
             if let Some(note) = baseline_note {

@@ -2,7 +2,7 @@
 //! (lens distortion removed, rows aligned), matched there, and every answer is reported
 //! in the original pictures' pixels and the original left camera's frame.
 
-use crate::camera::{CameraSource, Intrinsics};
+use crate::camera::{CameraSource, Intrinsics, Rig};
 use crate::distortion::Distortion;
 use crate::error::{Error, Result};
 use crate::image::GrayImage;
@@ -75,14 +75,15 @@ pub fn rectification_of(
 /// Measures `points` (original left pixels) of a calibrated pair: rectifies both
 /// pictures, measures in rectified space, and reports `x_right`/`y_right` in the original
 /// right picture and `point_m` in the original left camera's frame, with `distance_m`
-/// its depth along that camera's optical axis.
+/// its depth along that camera's optical axis. Also returns the rectified rig the
+/// measurements were made with (for [`crate::between`]).
 pub fn measure_points_calibrated(
     left: &GrayImage,
     right: &GrayImage,
     calib: &StereoCalibration,
     points: &[LeftPx],
     opts: &MeasureOptions,
-) -> Result<Vec<Measurement>> {
+) -> Result<(Rig, Vec<Measurement>)> {
     let rect = rectification_of(calib, left.width(), left.height())?;
     let (l, r) = rect.rectify_pair(left, right);
     let mut rig = rect.rig()?;
@@ -128,5 +129,5 @@ pub fn measure_points_calibrated(
             format!("{}; {note}", m.note)
         };
     }
-    Ok(out)
+    Ok((rig, out))
 }
