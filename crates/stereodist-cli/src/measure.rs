@@ -5,9 +5,8 @@ use anyhow::{bail, Context, Result};
 use clap::Args;
 use std::path::{Path, PathBuf};
 use stereodist::{
-    between, load_pair, load_stereo_calib, load_stereo_photo, measure_points,
-    measure_points_calibrated, needs_rectification, Angle, CameraSource, Cost, FocalSpec, LeftPx,
-    Length, MeasureOptions, Method, RigSpec, SbsLayout, StereoKind,
+    between, prepare, Angle, CameraSource, Cost, FocalSpec, LeftPx, Length, MeasureOptions, Method,
+    RigSpec, SbsLayout, StereoInput,
 };
 
 /// Camera constants, shared by every command that turns pixels into metres.
@@ -55,9 +54,15 @@ pub struct CameraArgs {
     /// Principal point y of both cameras, px (default: picture centre).
     #[arg(long, value_name = "PX", allow_negative_numbers = true)]
     pub cy: Option<f64>,
-    /// Calibration file: Middlebury calib.txt or KITTI calib (P2/P3).
+    /// Calibration file: OpenCV YAML/XML, a ROS camera_info pair (LEFT.yaml,RIGHT.yaml),
+    /// Middlebury calib.txt, KITTI calib, or a stereodist rig file (see `stereodist rig`).
     #[arg(long, value_name = "FILE")]
     pub calib: Option<PathBuf>,
+    /// Toe-in of the cameras, with a unit (2.2deg), positive when their axes cross in
+    /// front; removed by rotating both pictures before matching. Read from MPO files
+    /// that record it.
+    #[arg(long, value_name = "ANGLE", allow_hyphen_values = true)]
+    pub convergence: Option<Angle>,
 }
 
 /// `4.1` or `4.1mm`: the flag's name already says millimetres, a unit may repeat it.
@@ -96,6 +101,7 @@ impl CameraArgs {
             cx_right: self.cx_right,
             cy: self.cy,
             calib: self.calib.clone(),
+            convergence: self.convergence,
         }
     }
 }
@@ -280,67 +286,38 @@ pub fn run(a: MeasureArgs) -> Result<()> {
     if a.between && points.len() != 2 {
         bail!("--between needs exactly two points, found {}", points.len());
     }
-    let mut spec = a.camera.spec();
-    let mut baseline_note = None;
-    let pair = match &a.right {
-        Some(right) => load_pair(&a.left, right)?,
-        None => {
-            let layout = if a.over_under {
+    let input = match &a.right {
+        Some(right) => StereoInput::Files {
+            left: a.left.clone(),
+            right: right.clone(),
+        },
+        None => StereoInput::Photo {
+            path: a.left.clone(),
+            layout: if a.over_under {
                 Some(SbsLayout::OverUnder)
             } else {
                 a.sbs
-            };
-            let photo = load_stereo_photo(&a.left, layout)?;
-            if spec.baseline.is_none() && spec.calib.is_none() {
-                match (photo.baseline, photo.kind) {
-                    (Some(b), _) => {
-                        spec.baseline = Some(b);
-                        baseline_note = Some(format!(
-                            "baseline {} mm from the MPO's BaselineLength",
-                            b.mm()
-                        ));
-                    }
-                    (None, StereoKind::Mpo) => bail!(
-                        "{}: the MPO file records no baseline ({}); give --baseline with a unit, e.g. --baseline 3.5cm",
-                        a.left.display(),
-                        photo.description
-                    ),
-                    (None, _) => {}
-                }
-            }
-            if let Some(c) = photo.convergence.filter(|c| c.deg() != 0.0) {
-                eprintln!(
-                    "warning: {}: the camera recorded a convergence angle of {}°, which measure does not correct; distances assume parallel cameras",
-                    a.left.display(),
-                    c.deg()
-                );
-            }
-            photo.pair
-        }
+            },
+        },
     };
-    let (w, h) = (pair.left.width(), pair.left.height());
+    let pair = prepare(input, &a.camera.spec())?;
+    let (w, h) = (pair.left().width(), pair.left().height());
     let opts = a.matching.options(w);
     let pixels: Vec<LeftPx> = points.iter().map(|p| LeftPx::new(p.x, p.y)).collect();
     for (p, px) in points.iter().zip(&pixels) {
         px.check_inside(w, h).with_context(|| p.source.clone())?;
     }
-    // A calibration of cameras that are not rectified: measure in rectified pictures.
-    let unrectified = spec
-        .calib
-        .as_ref()
-        .and_then(|path| load_stereo_calib(path).ok())
-        .filter(|c| needs_rectification(c, w, h));
-    let (rig, mut results) = match unrectified {
-        Some(calib) => measure_points_calibrated(&pair.left, &pair.right, &calib, &pixels, &opts)?,
-        None => {
-            let mut rig = spec.build(w, h, Some(&pair.left_bytes))?;
-            if let Some(note) = baseline_note {
-                rig.source = CameraSource(format!("{}, {note}", rig.source.0));
-            }
-            let results = measure_points(&pair.left, &pair.right, &rig, &pixels, &opts)?;
-            (rig, results)
-        }
-    };
+    let mut rig = pair.rig().clone();
+    let extra: Vec<&str> = pair
+        .notes()
+        .iter()
+        .map(String::as_str)
+        .filter(|n| !n.starts_with("rectified with"))
+        .collect();
+    if !extra.is_empty() {
+        rig.source = CameraSource(format!("{}, {}", rig.source.0, extra.join(", ")));
+    }
+    let mut results = pair.measure_with_rig(&rig, &pixels, &opts)?;
     for (m, p) in results.iter_mut().zip(points) {
         m.label = p.label;
     }

@@ -74,6 +74,7 @@ mod measure;
 mod output;
 mod pfm;
 mod pixel;
+mod prepared;
 mod rectified;
 mod rectify;
 mod render;
@@ -123,6 +124,7 @@ pub use crate::output::{
 };
 pub use crate::pfm::{decode_pfm, read_pfm, write_pfm};
 pub use crate::pixel::{CameraPoint, LeftPx, RightPx};
+pub use crate::prepared::{prepare, prepare_loaded, PreparedPair, StereoInput};
 pub use crate::rectified::{measure_points_calibrated, needs_rectification, rectification_of};
 pub use crate::rectify::{
     camera_matrix, check_rotation, convergence_rotation, mat3_det, mat3_inverse, mat3_mul,
@@ -134,14 +136,15 @@ pub use crate::render::{
     render_pair, render_view, MarkerBoard, Noise, RenderOptions, RenderedPair, Scene, Stripes,
     Surface, Texture, Vec3, FADE_FULL_PX, FADE_ZERO_PX,
 };
-pub use crate::setup::{load_pair, LoadedPair, RigSpec, FOCAL_OPTIONS};
+pub use crate::setup::{decode_pair, load_pair, LoadedPair, RigSpec, FOCAL_OPTIONS};
 pub use crate::stereo_calib::{
     load_ros_pair, load_stereo_calib, parse_ros_pair, parse_stereo_calib, DistortionModel, Keys,
     Mat34, Mat4, Rectified, StereoCalibration, StereoFormat, TranslationUnit,
 };
 pub use crate::stereo_photo::{
-    has_mpf_segment, load_stereo_photo, parse_mpo, split_sbs, ByteOrder, MpAttributes, MpEntry,
-    RawRational, SbsLayout, StereoKind, StereoPhoto, StereoPicture, MP_TYPE_DISPARITY,
+    decode_stereo_photo, has_mpf_segment, load_stereo_photo, parse_mpo, split_sbs, ByteOrder,
+    MpAttributes, MpEntry, RawRational, SbsLayout, StereoKind, StereoPhoto, StereoPicture,
+    MP_TYPE_DISPARITY,
 };
 pub use crate::truth::{load_case, Case};
 pub use crate::units::{Angle, Length};

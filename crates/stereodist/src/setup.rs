@@ -6,7 +6,7 @@ use crate::camera::{CameraSource, FocalSpec, Intrinsics, Rig};
 use crate::error::{Error, Result};
 use crate::exif::focal_from_exif;
 use crate::image::{decode_gray, GrayImage};
-use crate::units::Length;
+use crate::units::{Angle, Length};
 use std::path::{Path, PathBuf};
 
 /// The camera constants a user may give; every field is optional.
@@ -20,6 +20,9 @@ pub struct RigSpec {
     pub cx_right: Option<f64>,
     pub cy: Option<f64>,
     pub calib: Option<PathBuf>,
+    /// Toe-in of the cameras (positive when their axes cross in front), removed by a
+    /// rectifying rotation before matching.
+    pub convergence: Option<Angle>,
 }
 
 /// What the user can give when no focal length is known, for the error message.
@@ -107,18 +110,34 @@ impl RigSpec {
     }
 }
 
-/// A decoded stereo pair and the left file's bytes (kept for EXIF, so nothing is read twice).
+/// A decoded stereo pair and the files' bytes (the left kept for EXIF, so nothing is
+/// read twice; both for showing the views in colour). Either may be empty when the
+/// views were cut out of one picture.
 pub struct LoadedPair {
     pub left: GrayImage,
     pub right: GrayImage,
     pub left_bytes: Vec<u8>,
+    pub right_bytes: Vec<u8>,
 }
 
 /// Reads and decodes two pictures, refusing different sizes.
 pub fn load_pair(left: &Path, right: &Path) -> Result<LoadedPair> {
     let read = |p: &Path| std::fs::read(p).map_err(|e| Error::io(p, e));
-    let (lb, rb) = (read(left)?, read(right)?);
-    let (l, r) = rayon::join(|| decode_gray(&lb, left), || decode_gray(&rb, right));
+    decode_pair(read(left)?, read(right)?, left, right)
+}
+
+/// Decodes two encoded pictures (e.g. uploaded), refusing different sizes; the names
+/// are only for messages.
+pub fn decode_pair(
+    left_bytes: Vec<u8>,
+    right_bytes: Vec<u8>,
+    left_name: &Path,
+    right_name: &Path,
+) -> Result<LoadedPair> {
+    let (l, r) = rayon::join(
+        || decode_gray(&left_bytes, left_name),
+        || decode_gray(&right_bytes, right_name),
+    );
     let (l, r) = (l?, r?);
     if l.width() != r.width() || l.height() != r.height() {
         return Err(Error::SizeMismatch {
@@ -131,6 +150,7 @@ pub fn load_pair(left: &Path, right: &Path) -> Result<LoadedPair> {
     Ok(LoadedPair {
         left: l,
         right: r,
-        left_bytes: lb,
+        left_bytes,
+        right_bytes,
     })
 }

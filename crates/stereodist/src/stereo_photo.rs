@@ -838,14 +838,24 @@ impl std::fmt::Debug for StereoPicture {
 /// message saying what to give.
 pub fn load_stereo_photo(path: &Path, layout: Option<SbsLayout>) -> Result<StereoPicture> {
     let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
-    let is_mpo = has_mpf_segment(&bytes);
+    decode_stereo_photo(&bytes, path, layout)
+}
+
+/// [`load_stereo_photo`] of a file already in memory (e.g. uploaded); `path` names it
+/// in messages and its extension tells a `.jps`.
+pub fn decode_stereo_photo(
+    bytes: &[u8],
+    path: &Path,
+    layout: Option<SbsLayout>,
+) -> Result<StereoPicture> {
+    let is_mpo = has_mpf_segment(bytes);
     let jps = path
         .extension()
         .and_then(|e| e.to_str())
         .is_some_and(|e| e.eq_ignore_ascii_case("jps"));
     let layout = match layout {
         Some(l) => {
-            if is_mpo && parse_mpo(&bytes, path).is_ok() {
+            if is_mpo && parse_mpo(bytes, path).is_ok() {
                 return Err(Error::invalid(
                     path.display().to_string(),
                     "an MPO file already holds two views; --sbs/--over-under are for a single side-by-side or over-under picture",
@@ -854,15 +864,15 @@ pub fn load_stereo_photo(path: &Path, layout: Option<SbsLayout>) -> Result<Stere
             l
         }
         None if is_mpo => {
-            let photo = parse_mpo(&bytes, path)?;
-            let (left, right) = photo.decode(&bytes, path)?;
-            let first = photo.entries[0].range.clone();
+            let photo = parse_mpo(bytes, path)?;
+            let (left, right) = photo.decode(bytes, path)?;
             let description = photo.description();
             return Ok(StereoPicture {
                 pair: LoadedPair {
                     left,
                     right,
-                    left_bytes: bytes[first].to_vec(),
+                    left_bytes: bytes[photo.left.clone()].to_vec(),
+                    right_bytes: bytes[photo.right.clone()].to_vec(),
                 },
                 baseline: photo.baseline,
                 convergence: photo.convergence,
@@ -878,7 +888,7 @@ pub fn load_stereo_photo(path: &Path, layout: Option<SbsLayout>) -> Result<Stere
             ))
         }
     };
-    let img = decode_gray(&bytes, path)?;
+    let img = decode_gray(bytes, path)?;
     let (left, right) = split_sbs(&img, layout)?;
     Ok(StereoPicture {
         description: format!(
@@ -892,6 +902,7 @@ pub fn load_stereo_photo(path: &Path, layout: Option<SbsLayout>) -> Result<Stere
             left,
             right,
             left_bytes: Vec::new(),
+            right_bytes: Vec::new(),
         },
         baseline: None,
         convergence: None,

@@ -5,6 +5,7 @@ mod dense;
 mod formats;
 mod measure;
 mod output;
+mod prepared;
 mod real_data;
 mod rectify;
 mod render;

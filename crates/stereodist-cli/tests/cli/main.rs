@@ -5,6 +5,8 @@
 //! The demo renders once (B = 0.2 m only) and its pictures are shared by the measure
 //! tests; the bad-input tests use small pictures made here, so they need no render.
 
+mod convergence;
+
 use serde_json::Value;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};

@@ -1,0 +1,400 @@
+//! A stereo pair made ready to measure, whatever the user had: two files, one stereo
+//! photograph, or the same uploaded; camera constants from flags, a calibration file or
+//! EXIF; and, where the cameras are not parallel (a calibration with rotation or lens
+//! distortion, a toed-in pair), the rectified pictures matching happens in.
+//!
+//! Every command and the web server go through [`prepare`], so a pair is read, and
+//! rectified, the same way everywhere, and once per pair however many points follow.
+
+use crate::camera::FocalSpec;
+use crate::camera::{CameraSource, Rig};
+use crate::error::{Error, Result};
+use crate::image::GrayImage;
+use crate::measure::{measure_points, MeasureOptions, Measurement};
+use crate::pixel::LeftPx;
+use crate::rectified::{needs_rectification, rectification_of};
+use crate::rectify::{mat3_transpose, mat3_vec, rectify_convergence, Rectification};
+use crate::setup::{decode_pair, load_pair, LoadedPair, RigSpec};
+use crate::stereo_calib::{load_ros_pair, load_stereo_calib, StereoCalibration};
+use crate::stereo_photo::{decode_stereo_photo, load_stereo_photo, SbsLayout, StereoKind};
+use crate::units::Length;
+use std::path::{Path, PathBuf};
+
+/// Where the two views come from.
+#[derive(Debug, Clone)]
+pub enum StereoInput {
+    /// Two picture files, left and right.
+    Files { left: PathBuf, right: PathBuf },
+    /// One stereo photograph: an MPO file, a `.jps`, or a side-by-side / over-under
+    /// picture with its `layout`.
+    Photo {
+        path: PathBuf,
+        layout: Option<SbsLayout>,
+    },
+    /// Two encoded pictures in memory; the names are for messages.
+    Bytes {
+        left: Vec<u8>,
+        right: Vec<u8>,
+        left_name: String,
+        right_name: String,
+    },
+    /// One encoded stereo photograph in memory; the name's extension tells a `.jps`.
+    PhotoBytes {
+        bytes: Vec<u8>,
+        name: String,
+        layout: Option<SbsLayout>,
+    },
+}
+
+impl StereoInput {
+    /// Names the input in messages and titles.
+    pub fn name(&self) -> String {
+        match self {
+            StereoInput::Files { left, right } => {
+                format!("{} + {}", left.display(), right.display())
+            }
+            StereoInput::Photo { path, .. } => path.display().to_string(),
+            StereoInput::Bytes {
+                left_name,
+                right_name,
+                ..
+            } => format!("{left_name} + {right_name}"),
+            StereoInput::PhotoBytes { name, .. } => name.clone(),
+        }
+    }
+}
+
+/// The rectified pictures and the mapping between them and the original ones.
+struct Rectified {
+    rect: Rectification,
+    left: GrayImage,
+    right: GrayImage,
+}
+
+/// A pair ready to measure. See the [module docs](self).
+pub struct PreparedPair {
+    name: String,
+    left: GrayImage,
+    right: GrayImage,
+    left_bytes: Vec<u8>,
+    right_bytes: Vec<u8>,
+    rig: Rig,
+    rectified: Option<Rectified>,
+    notes: Vec<String>,
+}
+
+impl std::fmt::Debug for PreparedPair {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("PreparedPair")
+            .field("name", &self.name)
+            .field("size", &(self.left.width(), self.left.height()))
+            .field("rig", &self.rig)
+            .field("rectified", &self.rectified.is_some())
+            .field("notes", &self.notes)
+            .finish()
+    }
+}
+
+/// Reads the views of `input`, builds the rig from `spec` (flags over a calibration
+/// file over EXIF; an MPO's BaselineLength and ConvergenceAngle where `spec` has
+/// none), and rectifies when the calibration or a convergence angle says the cameras
+/// are not parallel.
+pub fn prepare(input: StereoInput, spec: &RigSpec) -> Result<PreparedPair> {
+    let name = input.name();
+    let mut spec = spec.clone();
+    let mut notes = Vec::new();
+    let pair = match input {
+        StereoInput::Files { left, right } => load_pair(&left, &right)?,
+        StereoInput::Bytes {
+            left,
+            right,
+            left_name,
+            right_name,
+        } => decode_pair(left, right, Path::new(&left_name), Path::new(&right_name))?,
+        StereoInput::Photo { path, layout } => {
+            let photo = load_stereo_photo(&path, layout)?;
+            adopt_photo_constants(&photo, &path, &mut spec, &mut notes)?;
+            photo.pair
+        }
+        StereoInput::PhotoBytes {
+            bytes,
+            name,
+            layout,
+        } => {
+            let path = PathBuf::from(name);
+            let photo = decode_stereo_photo(&bytes, &path, layout)?;
+            adopt_photo_constants(&photo, &path, &mut spec, &mut notes)?;
+            photo.pair
+        }
+    };
+    prepare_loaded(name, pair, &spec, notes)
+}
+
+/// Takes the baseline and convergence an MPO file records, where the user gave none.
+fn adopt_photo_constants(
+    photo: &crate::stereo_photo::StereoPicture,
+    path: &Path,
+    spec: &mut RigSpec,
+    notes: &mut Vec<String>,
+) -> Result<()> {
+    if spec.baseline.is_none() && spec.calib.is_none() {
+        match (photo.baseline, photo.kind) {
+            (Some(b), _) => {
+                spec.baseline = Some(b);
+                notes.push(format!(
+                    "baseline {} mm from the MPO's BaselineLength",
+                    b.mm()
+                ));
+            }
+            (None, StereoKind::Mpo) => {
+                return Err(Error::invalid(
+                    path.display().to_string(),
+                    format!(
+                        "the MPO file records no baseline ({}); give --baseline with a unit, e.g. --baseline 3.5cm",
+                        photo.description
+                    ),
+                ))
+            }
+            (None, _) => {}
+        }
+    }
+    if spec.convergence.is_none() && spec.calib.is_none() {
+        if let Some(c) = photo.convergence.filter(|c| c.deg() != 0.0) {
+            spec.convergence = Some(c);
+            notes.push(format!(
+                "convergence {}° from the MPO's ConvergenceAngle, removed by rectification",
+                c.deg()
+            ));
+        }
+    }
+    Ok(())
+}
+
+/// [`prepare`] of views already decoded; `notes` start the pair's list of remarks.
+pub fn prepare_loaded(
+    name: String,
+    pair: LoadedPair,
+    spec: &RigSpec,
+    mut notes: Vec<String>,
+) -> Result<PreparedPair> {
+    let (w, h) = (pair.left.width(), pair.left.height());
+    let ros = match &spec.calib {
+        Some(path) => ros_pair(path).transpose()?,
+        None => None,
+    };
+    let from_ros = ros.is_some();
+    let calib = match (&spec.calib, ros) {
+        (_, Some(c)) => Some(c),
+        (Some(path), None) => load_stereo_calib(path).ok(),
+        (None, None) => None,
+    };
+    let (calib, unrectified) = match calib {
+        Some(c) if needs_rectification(&c, w, h) => (None, Some(c)),
+        c => (c, None),
+    };
+    let (rig, rectified) = if let Some(calib) = unrectified {
+        if spec.convergence.is_some() {
+            return Err(Error::invalid(
+                "--convergence",
+                format!(
+                    "{} already gives the rotation between the cameras; a convergence angle would be applied twice",
+                    calib.source
+                ),
+            ));
+        }
+        let rect = rectification_of(&calib, w, h)?;
+        let mut rig = rect.rig()?;
+        rig.source = CameraSource(format!("{}, rectified (Bouguet)", calib.source));
+        notes.push(format!(
+            "rectified with {}: matched in rectified pictures, reported in the original ones",
+            calib.source
+        ));
+        (rig, Some(rect))
+    } else {
+        let mut rig = match calib.filter(|_| from_ros) {
+            // Parallel, distortion-free ROS cameras: no calib.txt-style reader knows the
+            // two files, so the rig comes from the pair itself, with the flags on top.
+            Some(c) => {
+                c.check_size(w, h)?;
+                let mut s = spec.clone();
+                s.calib = None;
+                let rig = c.to_rig()?;
+                s.baseline = s.baseline.or(Some(Length::from_m(rig.baseline_m)));
+                s.focal = s.focal.or(Some(FocalSpec::Pixels(rig.focal_px())));
+                s.focal_flag = s.focal_flag.or(Some(c.source.clone()));
+                s.cx_left = s.cx_left.or(Some(rig.left.cx));
+                s.cx_right = s.cx_right.or(Some(rig.right.cx));
+                s.cy = s.cy.or(Some(rig.left.cy));
+                s.build(w, h, None)?
+            }
+            None => spec.build(w, h, Some(&pair.left_bytes))?,
+        };
+        match spec.convergence.filter(|c| c.rad() != 0.0) {
+            Some(angle) => {
+                if rig.left != rig.right {
+                    return Err(Error::invalid(
+                        "--convergence",
+                        "needs the same intrinsics for both cameras (give one principal point for both, or a calibration file with the rotation)",
+                    ));
+                }
+                let baseline = Length::from_m(rig.baseline_m);
+                let rect = rectify_convergence(&rig.left, angle, baseline, (w, h))?;
+                let source = format!(
+                    "{}, convergence {}° removed by rectification",
+                    rig.source,
+                    angle.deg()
+                );
+                rig = rect.rig()?;
+                rig.source = CameraSource(source);
+                (rig, Some(rect))
+            }
+            None => (rig, None),
+        }
+    };
+    let rectified = rectified.map(|rect| {
+        let (l, r) = rect.rectify_pair(&pair.left, &pair.right);
+        Rectified {
+            rect,
+            left: l,
+            right: r,
+        }
+    });
+    Ok(PreparedPair {
+        name,
+        left: pair.left,
+        right: pair.right,
+        left_bytes: pair.left_bytes,
+        right_bytes: pair.right_bytes,
+        rig,
+        rectified,
+        notes,
+    })
+}
+
+/// `LEFT.yaml,RIGHT.yaml`: a pair of ROS camera_info files given as one `--calib`.
+/// `None` when `path` is one file (or names no pair).
+fn ros_pair(path: &Path) -> Option<Result<StereoCalibration>> {
+    if path.exists() {
+        return None;
+    }
+    let (l, r) = path.to_str()?.split_once(',')?;
+    Some(load_ros_pair(Path::new(l), Path::new(r)))
+}
+
+impl PreparedPair {
+    /// What the pair was made from (file names), for titles.
+    pub fn name(&self) -> &str {
+        &self.name
+    }
+    /// The left picture as given (not rectified).
+    pub fn left(&self) -> &GrayImage {
+        &self.left
+    }
+    /// The right picture as given (not rectified).
+    pub fn right(&self) -> &GrayImage {
+        &self.right
+    }
+    /// The left view's encoded file (for EXIF, or to show it in colour); empty when the
+    /// view was cut out of one side-by-side picture.
+    pub fn left_file_bytes(&self) -> &[u8] {
+        &self.left_bytes
+    }
+    pub fn right_file_bytes(&self) -> &[u8] {
+        &self.right_bytes
+    }
+    /// The rig of the pictures matching happens in: the rectified cameras when
+    /// [`PreparedPair::rectification`] is set.
+    pub fn rig(&self) -> &Rig {
+        &self.rig
+    }
+    /// Remarks for the user: where constants came from, what was corrected.
+    pub fn notes(&self) -> &[String] {
+        &self.notes
+    }
+    /// The rectification applied before matching, if any.
+    pub fn rectification(&self) -> Option<&Rectification> {
+        self.rectified.as_ref().map(|r| &r.rect)
+    }
+    /// The pictures matching happens in: rectified when needed, else the originals.
+    pub fn matching_pictures(&self) -> (&GrayImage, &GrayImage) {
+        match &self.rectified {
+            Some(r) => (&r.left, &r.right),
+            None => (&self.left, &self.right),
+        }
+    }
+
+    /// Measures `points` (left-picture pixels as given) with the pair's rig.
+    pub fn measure(&self, points: &[LeftPx], opts: &MeasureOptions) -> Result<Vec<Measurement>> {
+        self.measure_with_rig(&self.rig, points, opts)
+    }
+
+    /// Measures with another rig for the matching pictures (e.g. a baseline the user
+    /// corrected). Positions are reported in the original pictures and `point_m` in the
+    /// original left camera's frame, `distance_m` its depth along that camera's axis.
+    pub fn measure_with_rig(
+        &self,
+        rig: &Rig,
+        points: &[LeftPx],
+        opts: &MeasureOptions,
+    ) -> Result<Vec<Measurement>> {
+        let (w, h) = (self.left.width(), self.left.height());
+        if (rig.width, rig.height) != (w, h) {
+            return Err(Error::invalid(
+                "rig",
+                format!(
+                    "made for {}x{} px pictures, these are {w}x{h}",
+                    rig.width, rig.height
+                ),
+            ));
+        }
+        for p in points {
+            p.check_inside(w, h)?;
+        }
+        let Some(r) = &self.rectified else {
+            return measure_points(&self.left, &self.right, rig, points, opts);
+        };
+        let inside: Vec<LeftPx> = points
+            .iter()
+            .map(|p| {
+                let q = r
+                    .rect
+                    .left
+                    .to_rectified([p.x, p.y])
+                    .ok_or_else(|| Error::Point {
+                        x: p.x,
+                        y: p.y,
+                        message:
+                            "cannot be mapped through the lens model into the rectified picture"
+                                .into(),
+                    })?;
+                Ok(LeftPx::new(q[0], q[1]))
+            })
+            .collect::<Result<_>>()?;
+        let back = mat3_transpose(&r.rect.left.rotation);
+        let mut out = measure_points(&r.left, &r.right, rig, &inside, opts)?;
+        for (m, p) in out.iter_mut().zip(points) {
+            m.x = p.x;
+            m.y = p.y;
+            if let (Some(xr), Some(yr)) = (m.x_right, m.y_right) {
+                let o = r.rect.right.to_original([xr, yr]);
+                m.x_right = o.map(|o| o[0]);
+                m.y_right = o.map(|o| o[1]);
+            }
+            if let Some(pt) = m.point_m {
+                let orig = mat3_vec(&back, pt);
+                if let (Some(u), Some(z)) = (m.uncertainty_m, m.distance_m) {
+                    m.uncertainty_m = Some(u * orig[2].abs() / z.abs().max(1e-12));
+                }
+                m.distance_m = Some(orig[2]);
+                m.point_m = Some(orig);
+            }
+            let note = "measured in the rectified pictures; positions and the 3-D point in the original ones";
+            m.note = if m.note.is_empty() {
+                note.to_string()
+            } else {
+                format!("{}; {note}", m.note)
+            };
+        }
+        Ok(out)
+    }
+}
