@@ -5,8 +5,8 @@ use anyhow::{bail, Context, Result};
 use clap::Args;
 use std::path::{Path, PathBuf};
 use stereodist::{
-    between, prepare, Angle, CameraSource, Cost, FocalSpec, LeftPx, Length, MeasureOptions, Method,
-    RigSpec, SbsLayout, StereoInput,
+    between, prepare, AlignOptions, Angle, CameraSource, Cost, FocalSpec, LeftPx, Length,
+    MeasureOptions, Method, RigSpec, SbsLayout, StereoInput,
 };
 
 /// Camera constants, shared by every command that turns pixels into metres.
@@ -184,6 +184,11 @@ pub struct MeasureArgs {
     /// Output: table (for people), json or csv.
     #[arg(long, default_value = "table")]
     pub format: Format,
+    /// Estimate the right picture's vertical offset, roll and scale from matched corners
+    /// and correct them before matching: for pairs without a calibration, e.g. taken
+    /// hand-held one after the other. What was found is printed on stderr.
+    #[arg(long)]
+    pub align: bool,
     #[command(flatten)]
     pub camera: CameraArgs,
     #[command(flatten)]
@@ -195,6 +200,15 @@ fn parse_sbs(s: &str) -> Result<SbsLayout, String> {
         "parallel" => Ok(SbsLayout::Parallel),
         "cross" => Ok(SbsLayout::Cross),
         _ => Err(format!("'{s}': expected parallel or cross")),
+    }
+}
+
+/// The disparities the user bounded the search to, also bound the corner matching of
+/// `--align`; otherwise it searches widely (uncalibrated pairs come with any offset).
+pub fn align_options(m: &MatchArgs) -> AlignOptions {
+    AlignOptions {
+        disparity: m.max_disp.map(|max| (m.min_disp, max)),
+        ..AlignOptions::default()
     }
 }
 
@@ -300,7 +314,15 @@ pub fn run(a: MeasureArgs) -> Result<()> {
             },
         },
     };
-    let pair = prepare(input, &a.camera.spec())?;
+    let mut pair = prepare(input, &a.camera.spec())?;
+    if a.align {
+        let opts = align_options(&a.matching);
+        let found = pair.align(&opts).context("--align")?;
+        eprintln!("align: {}", found.summary());
+        for w in found.warnings() {
+            eprintln!("warning: --align: {w}");
+        }
+    }
     let (w, h) = (pair.left().width(), pair.left().height());
     let opts = a.matching.options(w);
     let pixels: Vec<LeftPx> = points.iter().map(|p| LeftPx::new(p.x, p.y)).collect();
@@ -312,7 +334,11 @@ pub fn run(a: MeasureArgs) -> Result<()> {
         .notes()
         .iter()
         .map(String::as_str)
-        .filter(|n| !n.starts_with("rectified with"))
+        .filter(|n| {
+            !(n.starts_with("rectified with")
+                || n.starts_with("right picture aligned")
+                || n.starts_with("warning: "))
+        })
         .collect();
     if !extra.is_empty() {
         rig.source = CameraSource(format!("{}, {}", rig.source.0, extra.join(", ")));

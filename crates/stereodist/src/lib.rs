@@ -58,6 +58,7 @@
 //! line, with the expected and the found value. Sizes read from headers are checked
 //! against [`MAX_PIXELS`] before anything is allocated.
 
+mod align;
 mod calib;
 mod camera;
 mod demo;
@@ -84,6 +85,10 @@ mod stereo_photo;
 mod truth;
 mod units;
 
+pub use crate::align::{
+    estimate_alignment, AlignOptions, Alignment, INLIER_PX, MIN_INLIERS, WARN_DY_FRACTION,
+    WARN_RESIDUAL_PX, WARN_ROLL_DEG, WARN_SCALE,
+};
 pub use crate::calib::{load_calib, parse_calib, CalibFormat};
 pub use crate::camera::{
     paper_distance_m, paper_one_pixel_error_m, CameraSource, FocalSpec, Intrinsics, Rig,

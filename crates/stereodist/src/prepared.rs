@@ -6,6 +6,7 @@
 //! Every command and the web server go through [`prepare`], so a pair is read, and
 //! rectified, the same way everywhere, and once per pair however many points follow.
 
+use crate::align::{estimate_alignment, AlignOptions, Alignment};
 use crate::camera::FocalSpec;
 use crate::camera::{CameraSource, Rig};
 use crate::error::{Error, Result};
@@ -80,6 +81,8 @@ pub struct PreparedPair {
     right_bytes: Vec<u8>,
     rig: Rig,
     rectified: Option<Rectified>,
+    /// The right matching picture resampled into alignment with the left one.
+    aligned: Option<(Alignment, GrayImage)>,
     notes: Vec<String>,
 }
 
@@ -90,6 +93,7 @@ impl std::fmt::Debug for PreparedPair {
             .field("size", &(self.left.width(), self.left.height()))
             .field("rig", &self.rig)
             .field("rectified", &self.rectified.is_some())
+            .field("aligned", &self.aligned.as_ref().map(|a| &a.0))
             .field("notes", &self.notes)
             .finish()
     }
@@ -267,6 +271,7 @@ pub fn prepare_loaded(
         right_bytes: pair.right_bytes,
         rig,
         rectified,
+        aligned: None,
         notes,
     })
 }
@@ -315,11 +320,46 @@ impl PreparedPair {
     pub fn rectification(&self) -> Option<&Rectification> {
         self.rectified.as_ref().map(|r| &r.rect)
     }
-    /// The pictures matching happens in: rectified when needed, else the originals.
+    /// The pictures matching happens in: rectified when needed, else the originals;
+    /// the right one aligned after [`PreparedPair::align`].
     pub fn matching_pictures(&self) -> (&GrayImage, &GrayImage) {
-        match &self.rectified {
+        let (l, r) = match &self.rectified {
             Some(r) => (&r.left, &r.right),
             None => (&self.left, &self.right),
+        };
+        (l, self.aligned.as_ref().map_or(r, |a| &a.1))
+    }
+    /// What [`PreparedPair::align`] found, if it was called.
+    pub fn alignment(&self) -> Option<&Alignment> {
+        self.aligned.as_ref().map(|a| &a.0)
+    }
+
+    /// Estimates the right picture's vertical offset, roll and scale relative to the left
+    /// one (for pairs taken without a calibration, e.g. hand-held one after the other)
+    /// and matches in the corrected pair from then on. The summary and any warning join
+    /// [`PreparedPair::notes`].
+    pub fn align(&mut self, opts: &AlignOptions) -> Result<&Alignment> {
+        self.aligned = None;
+        let (l, r) = self.matching_pictures();
+        let a = estimate_alignment(l, r, opts)?;
+        let corrected = a.warp_right(r);
+        self.notes
+            .push(format!("right picture aligned: {}", a.summary()));
+        for w in a.warnings() {
+            self.notes.push(format!("warning: {w}"));
+        }
+        Ok(&self.aligned.insert((a, corrected)).0)
+    }
+
+    /// A position in the right matching picture, in the right picture as given.
+    fn right_to_original(&self, p: [f64; 2]) -> Option<[f64; 2]> {
+        let p = match &self.aligned {
+            Some((a, _)) => a.to_original_right(p),
+            None => p,
+        };
+        match &self.rectified {
+            Some(r) => r.rect.right.to_original(p),
+            None => Some(p),
         }
     }
 
@@ -350,45 +390,55 @@ impl PreparedPair {
         for p in points {
             p.check_inside(w, h)?;
         }
-        let Some(r) = &self.rectified else {
-            return measure_points(&self.left, &self.right, rig, points, opts);
-        };
-        let inside: Vec<LeftPx> = points
-            .iter()
-            .map(|p| {
-                let q = r
-                    .rect
-                    .left
-                    .to_rectified([p.x, p.y])
-                    .ok_or_else(|| Error::Point {
+        let (ml, mr) = self.matching_pictures();
+        if self.rectified.is_none() && self.aligned.is_none() {
+            return measure_points(ml, mr, rig, points, opts);
+        }
+        let inside: Vec<LeftPx> =
+            match &self.rectified {
+                None => points.to_vec(),
+                Some(r) => points
+                    .iter()
+                    .map(|p| {
+                        let q = r.rect.left.to_rectified([p.x, p.y]).ok_or_else(|| {
+                            Error::Point {
                         x: p.x,
                         y: p.y,
                         message:
                             "cannot be mapped through the lens model into the rectified picture"
                                 .into(),
-                    })?;
-                Ok(LeftPx::new(q[0], q[1]))
-            })
-            .collect::<Result<_>>()?;
-        let back = mat3_transpose(&r.rect.left.rotation);
-        let mut out = measure_points(&r.left, &r.right, rig, &inside, opts)?;
+                    }
+                        })?;
+                        Ok(LeftPx::new(q[0], q[1]))
+                    })
+                    .collect::<Result<_>>()?,
+            };
+        let back = self
+            .rectified
+            .as_ref()
+            .map(|r| mat3_transpose(&r.rect.left.rotation));
+        let note = match (&self.rectified, &self.aligned) {
+            (Some(_), None) => "measured in the rectified pictures; positions and the 3-D point in the original ones",
+            (Some(_), Some(_)) => "measured in the rectified pictures, the right one aligned; positions and the 3-D point in the original ones",
+            _ => "measured with the right picture aligned; x_right/y_right in the right picture as given",
+        };
+        let mut out = measure_points(ml, mr, rig, &inside, opts)?;
         for (m, p) in out.iter_mut().zip(points) {
             m.x = p.x;
             m.y = p.y;
             if let (Some(xr), Some(yr)) = (m.x_right, m.y_right) {
-                let o = r.rect.right.to_original([xr, yr]);
+                let o = self.right_to_original([xr, yr]);
                 m.x_right = o.map(|o| o[0]);
                 m.y_right = o.map(|o| o[1]);
             }
-            if let Some(pt) = m.point_m {
-                let orig = mat3_vec(&back, pt);
+            if let (Some(pt), Some(back)) = (m.point_m, &back) {
+                let orig = mat3_vec(back, pt);
                 if let (Some(u), Some(z)) = (m.uncertainty_m, m.distance_m) {
                     m.uncertainty_m = Some(u * orig[2].abs() / z.abs().max(1e-12));
                 }
                 m.distance_m = Some(orig[2]);
                 m.point_m = Some(orig);
             }
-            let note = "measured in the rectified pictures; positions and the 3-D point in the original ones";
             m.note = if m.note.is_empty() {
                 note.to_string()
             } else {

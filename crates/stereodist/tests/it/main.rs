@@ -1,5 +1,6 @@
 //! One integration-test binary for the library (one link step on 2 cores).
 
+mod align;
 mod common;
 mod dense;
 mod formats;

@@ -213,3 +213,71 @@ fn prepared_stereo_photo_from_bytes_is_the_file() {
     .to_string();
     assert!(err.contains("upload.mpo"), "{err}");
 }
+
+/// A hand-held pair: the demo's right picture shifted 7 px down, turned 0.6° and
+/// enlarged 1.2 %. After `align`, distances are those of the aligned pair and the
+/// reported right positions are in the misaligned picture as given.
+#[test]
+fn prepared_align_corrects_and_reports_in_the_picture_as_given() {
+    let pair = stereodist::render_demo(0.2).unwrap();
+    let (w, h) = (pair.left.width(), pair.left.height());
+    let truth = stereodist::Alignment {
+        dy_px: 7.0,
+        roll_deg: 0.6,
+        scale: 1.012,
+        ..stereodist::Alignment::identity(w, h)
+    };
+    let misaligned = warp_homography(
+        &pair.right,
+        &mat3_inverse(&truth.homography()).unwrap(),
+        w,
+        h,
+    );
+    let loaded = LoadedPair {
+        left: pair.left.clone(),
+        right: misaligned,
+        left_bytes: Vec::new(),
+        right_bytes: Vec::new(),
+    };
+    let spec = RigSpec {
+        baseline: Some(Length::from_m(0.2)),
+        focal: Some(FocalSpec::Pixels(pair.rig.focal_px())),
+        ..RigSpec::default()
+    };
+    let mut p = prepare_loaded("hand-held".into(), loaded, &spec, Vec::new()).unwrap();
+    let found = p
+        .align(&stereodist::AlignOptions::default())
+        .unwrap()
+        .clone();
+    assert!(p
+        .notes()
+        .iter()
+        .any(|n| n.starts_with("right picture aligned")));
+    let markers = stereodist::paper_scene().markers;
+    let points: Vec<LeftPx> = markers
+        .iter()
+        .map(|m| LeftPx::new(m.left_px.0, m.left_px.1))
+        .collect();
+    let ms = p.measure(&points, &MeasureOptions::default()).unwrap();
+    let mut worst = 0.0f64;
+    let mut worst_row = 0.0f64;
+    for (m, marker) in ms.iter().zip(&markers) {
+        assert_eq!(m.status, Status::Ok, "{m:?}");
+        let d = m.distance_m.unwrap();
+        worst = worst.max((d - marker.distance_m).abs() / marker.distance_m);
+        // Back in the aligned picture the match must lie on the marker's row.
+        let aligned = truth.to_corrected_right([m.x_right.unwrap(), m.y_right.unwrap()]);
+        worst_row = worst_row.max((aligned[1] - marker.left_px.1).abs());
+        assert!(m.note.contains("aligned"), "{}", m.note);
+    }
+    println!(
+        "prepare + align ({}): worst marker error {:.3} %, matches {:.3} px off their row",
+        found.summary(),
+        100.0 * worst,
+        worst_row
+    );
+    // The aligned pair's worst is 0.57 % (the 50 m marker, 6.9 px of disparity);
+    // resampling the right picture costs the far markers up to 0.7 % more.
+    assert!(worst < 0.014, "{worst}");
+    assert!(worst_row < 0.05, "{worst_row}");
+}
