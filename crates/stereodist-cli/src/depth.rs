@@ -1,5 +1,11 @@
 //! `stereodist depth`: a dense disparity map of the whole picture, the depth it gives,
 //! and the files other tools and people read (see the library's `write_depth_outputs`).
+//!
+//! The pair is read as `measure` reads it (two files or one stereo photograph, through
+//! the library's `prepare`). When the calibration says the cameras are rotated or the
+//! lenses distort, matching happens in the rectified pictures, but the maps are carried
+//! back to the original left picture (`unrectify_disparity`): a depth map is only of
+//! use in the pixels of the picture the user has.
 
 use crate::measure::CameraArgs;
 use anyhow::{Context, Result};
@@ -10,8 +16,10 @@ use std::path::{Path, PathBuf};
 use std::sync::mpsc;
 use std::time::{Duration, Instant};
 use stereodist::{
-    compute_disparity, decode_rgb, depth_stats, load_pair, write_depth_outputs, DenseCost,
-    DenseMethod, DenseOptions, Paths, PointColors, DEPTH_PNG_MAX_M,
+    compute_disparity, decode_rgb, depth_m, depth_stats, original_left_point, prepare,
+    unrectify_disparity, write_atomic, write_depth_outputs, AlignOptions, DenseCost, DenseMethod,
+    DenseOptions, DisparityMap, Paths, PointColors, Rectification, Rig, SbsLayout, StereoInput,
+    DEPTH_PNG_MAX_M,
 };
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
@@ -30,10 +38,23 @@ pub enum CostArg {
 
 #[derive(Args, Debug)]
 pub struct DepthArgs {
-    /// Left picture (PNG or JPEG); the maps are in its pixels.
+    /// Left picture (PNG or JPEG), or one stereo photograph: an MPO file, a .jps, or a
+    /// side-by-side / over-under picture with --sbs / --over-under. The maps are in the
+    /// left picture's pixels, also when the pair is rectified before matching.
     pub left: PathBuf,
-    /// Right picture (PNG or JPEG), same size as the left.
-    pub right: PathBuf,
+    /// Right picture (PNG or JPEG), same size as the left; omitted for a stereo photograph.
+    pub right: Option<PathBuf>,
+    /// The one picture holds both views side by side: `parallel` (left view on the
+    /// left half) or `cross` (left view on the right half, as in .jps files).
+    #[arg(long, value_name = "LAYOUT", value_parser = parse_sbs, conflicts_with_all = ["right", "over_under"])]
+    pub sbs: Option<SbsLayout>,
+    /// The one picture holds both views, the left view on top.
+    #[arg(long, conflicts_with = "right")]
+    pub over_under: bool,
+    /// Correct the right picture's vertical offset, roll and scale before matching (see
+    /// `measure --align`); what was found is printed on stderr.
+    #[arg(long)]
+    pub align: bool,
     #[command(flatten)]
     pub camera: CameraArgs,
     /// Dense method.
@@ -70,6 +91,14 @@ pub struct DepthArgs {
     pub ply: Option<PathBuf>,
 }
 
+fn parse_sbs(s: &str) -> Result<SbsLayout, String> {
+    match s {
+        "parallel" => Ok(SbsLayout::Parallel),
+        "cross" => Ok(SbsLayout::Cross),
+        _ => Err(format!("'{s}': expected parallel or cross")),
+    }
+}
+
 fn parse_paths(s: &str) -> Result<u32, String> {
     match s {
         "4" => Ok(4),
@@ -104,9 +133,39 @@ pub fn run(a: DepthArgs) -> Result<()> {
     let started = Instant::now();
     let progress = Progress::start();
     progress.stage("reading the pictures");
-    let pair = load_pair(&a.left, &a.right)?;
-    let (w, h) = (pair.left.width(), pair.left.height());
-    let rig = a.camera.spec().build(w, h, Some(&pair.left_bytes))?;
+    let input = match &a.right {
+        Some(right) => StereoInput::Files {
+            left: a.left.clone(),
+            right: right.clone(),
+        },
+        None => StereoInput::Photo {
+            path: a.left.clone(),
+            layout: if a.over_under {
+                Some(SbsLayout::OverUnder)
+            } else {
+                a.sbs
+            },
+        },
+    };
+    let mut pair = prepare(input, &a.camera.spec())?;
+    let mut remarks = Vec::new();
+    if a.align {
+        progress.stage("aligning the pictures");
+        let opts = AlignOptions {
+            disparity: Some((a.min_disp, a.max_disp)),
+            ..AlignOptions::default()
+        };
+        let found = pair.align(&opts).context("--align")?;
+        remarks.push(format!("align: {}", found.summary()));
+        remarks.extend(
+            found
+                .warnings()
+                .iter()
+                .map(|w| format!("warning: --align: {w}")),
+        );
+    }
+    let (w, h) = (pair.left().width(), pair.left().height());
+    let rig = pair.rig().clone();
     let opts = a.options();
     opts.validate(w)
         .with_context(|| format!("--min-disp {} --max-disp {}", a.min_disp, a.max_disp))?;
@@ -117,8 +176,10 @@ pub fn run(a: DepthArgs) -> Result<()> {
         check_file_target(ply).with_context(|| format!("--ply {}", ply.display()))?;
     }
     let colour = match &a.ply {
-        Some(_) => decode_rgb(&pair.left_bytes, &a.left)?,
-        None => None,
+        Some(_) if !pair.left_file_bytes().is_empty() => {
+            decode_rgb(pair.left_file_bytes(), &a.left)?
+        }
+        _ => None,
     };
 
     progress.stage(&format!(
@@ -127,23 +188,39 @@ pub fn run(a: DepthArgs) -> Result<()> {
         opts.num_disparities()
     ));
     let t = Instant::now();
-    let map = compute_disparity(&pair.left, &pair.right, &opts)?;
+    let (ml, mr) = pair.matching_pictures();
+    let mut map = compute_disparity(ml, mr, &opts)?;
+    if let Some(rect) = pair.rectification() {
+        map = unrectify_disparity(&map, rect)?;
+    }
     let matching = t.elapsed();
 
     progress.stage("writing the files");
     let t = Instant::now();
     let colors = match &colour {
         Some(rgb) => PointColors::Rgb(rgb),
-        None => PointColors::Grey(&pair.left),
+        None => PointColors::Grey(pair.left()),
     };
-    let ply = a.ply.as_deref().map(|p| (p, colors));
-    let written = write_depth_outputs(&a.out, &map, &rig, ply)?;
+    let written = match (a.ply.as_deref(), pair.rectification()) {
+        (Some(path), Some(rect)) => {
+            let (bytes, n) = original_ply(&map, &rig, rect, colors);
+            let mut written = write_depth_outputs(&a.out, &map, &rig, None)?;
+            write_atomic(path, &bytes)?;
+            written.files.push(path.to_path_buf());
+            written.ply_points = Some(n);
+            written
+        }
+        (ply, _) => write_depth_outputs(&a.out, &map, &rig, ply.map(|p| (p, colors)))?,
+    };
     let writing = t.elapsed();
     progress.finish();
 
     let stats = depth_stats(&map, &rig);
     let mut s = String::new();
     let _ = writeln!(s, "size: {w}x{h} px");
+    for r in &remarks {
+        let _ = writeln!(s, "{r}");
+    }
     let _ = writeln!(
         s,
         "method: {}{}, disparities {}..={} px, holes {}",
@@ -168,6 +245,15 @@ pub fn run(a: DepthArgs) -> Result<()> {
         rig.doffs(),
         rig.source
     );
+    for note in pair.notes() {
+        let _ = writeln!(s, "note: {note}");
+    }
+    if pair.rectification().is_some() {
+        let _ = writeln!(
+            s,
+            "maps: in the original left picture's pixels; depth along the original left camera's axis; disparity is the rectified rig's equivalent f·B/Z"
+        );
+    }
     let _ = writeln!(
         s,
         "valid: {} of {} px ({:.1} %)",
@@ -215,9 +301,54 @@ pub fn run(a: DepthArgs) -> Result<()> {
     Ok(())
 }
 
+/// The point cloud of a map carried back to the original left picture, in the library's
+/// PLY layout (binary little-endian, `x y z` float metres, `red green blue`): the
+/// library's writer triangulates with a pinhole rig, but these pixels are the original,
+/// distorting camera's, so each point is the pixel's undistorted ray at its depth.
+fn original_ply(
+    map: &DisparityMap,
+    rig: &Rig,
+    rect: &Rectification,
+    colors: PointColors<'_>,
+) -> (Vec<u8>, usize) {
+    let depth = depth_m(map, rig);
+    let mut body = Vec::new();
+    let mut n = 0;
+    for y in 0..map.height {
+        for x in 0..map.width {
+            let i = y * map.width + x;
+            let Some(p) = original_left_point(rect, [x as f64, y as f64], depth[i] as f64) else {
+                continue;
+            };
+            for c in p {
+                body.extend_from_slice(&(c as f32).to_le_bytes());
+            }
+            match colors {
+                PointColors::Grey(g) => {
+                    let v = g.as_slice()[i].round().clamp(0.0, 255.0) as u8;
+                    body.extend_from_slice(&[v, v, v]);
+                }
+                PointColors::Rgb(c) => body.extend_from_slice(&c.data[i * 3..i * 3 + 3]),
+            }
+            n += 1;
+        }
+    }
+    let mut bytes = format!(
+        "ply\nformat binary_little_endian 1.0\n\
+         comment stereodist point cloud: metres, left camera frame (X right, Y down, Z forward)\n\
+         element vertex {n}\n\
+         property float x\nproperty float y\nproperty float z\n\
+         property uchar red\nproperty uchar green\nproperty uchar blue\n\
+         end_header\n"
+    )
+    .into_bytes();
+    bytes.extend_from_slice(&body);
+    (bytes, n)
+}
+
 /// Creates the output folder and proves it writable with a file that is removed
 /// again, so an unwritable folder is reported before minutes of matching, not after.
-fn prepare_folder(dir: &Path) -> Result<()> {
+pub(crate) fn prepare_folder(dir: &Path) -> Result<()> {
     std::fs::create_dir_all(dir).context("cannot create the folder")?;
     if !dir.is_dir() {
         anyhow::bail!("not a folder");
@@ -227,7 +358,7 @@ fn prepare_folder(dir: &Path) -> Result<()> {
 
 /// The point cloud's folder must exist and be writable, and the path must not be a
 /// folder itself.
-fn check_file_target(file: &Path) -> Result<()> {
+pub(crate) fn check_file_target(file: &Path) -> Result<()> {
     if file.is_dir() {
         anyhow::bail!("is a folder; expected a file name such as cloud.ply");
     }

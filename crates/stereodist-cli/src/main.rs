@@ -5,6 +5,7 @@ mod depth;
 mod eval;
 mod measure;
 mod output;
+mod rectify;
 mod rig;
 
 use clap::{Parser, Subcommand};
@@ -35,6 +36,8 @@ enum Command {
     Eval(eval::EvalArgs),
     /// Read calibration files: show what they say, convert them to a stereodist rig file.
     Rig(rig::RigArgs),
+    /// Rectify a calibrated pair: write the row-aligned, undistorted pictures.
+    Rectify(rectify::RectifyArgs),
 }
 
 fn main() -> ExitCode {
@@ -45,6 +48,7 @@ fn main() -> ExitCode {
         Command::Depth(a) => depth::run(a),
         Command::Eval(a) => eval::run(a),
         Command::Rig(a) => rig::run(a),
+        Command::Rectify(a) => rectify::run(a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

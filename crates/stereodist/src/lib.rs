@@ -61,6 +61,7 @@
 mod align;
 mod calib;
 mod camera;
+mod chessboard;
 mod demo;
 mod dense;
 mod distortion;
@@ -93,6 +94,7 @@ pub use crate::calib::{load_calib, parse_calib, CalibFormat};
 pub use crate::camera::{
     paper_distance_m, paper_one_pixel_error_m, CameraSource, FocalSpec, Intrinsics, Rig,
 };
+pub use crate::chessboard::{find_chessboard, refine_corner, CHESS_RING_PX};
 pub use crate::demo::{
     demo_focal_px, demo_options, paper_scene, render_demo, render_demo_with, DemoScene, Marker,
     DEMO_BASELINES_M, DEMO_BOARD_H_M, DEMO_BOARD_W_M, DEMO_CAMERA_HEIGHT_M, DEMO_DISTANCES_M,
@@ -129,8 +131,11 @@ pub use crate::output::{
 };
 pub use crate::pfm::{decode_pfm, read_pfm, write_pfm};
 pub use crate::pixel::{CameraPoint, LeftPx, RightPx};
-pub use crate::prepared::{prepare, prepare_loaded, PreparedPair, StereoInput};
-pub use crate::rectified::{measure_points_calibrated, needs_rectification, rectification_of};
+pub use crate::prepared::{load_calibration, prepare, prepare_loaded, PreparedPair, StereoInput};
+pub use crate::rectified::{
+    measure_points_calibrated, needs_rectification, original_left_point, rectification_of,
+    unrectify_disparity,
+};
 pub use crate::rectify::{
     camera_matrix, check_rotation, convergence_rotation, mat3_det, mat3_inverse, mat3_mul,
     mat3_transpose, mat3_vec, rectify_convergence, remap, rodrigues, rotation_about_y,

@@ -286,6 +286,12 @@ fn ros_pair(path: &Path) -> Option<Result<StereoCalibration>> {
     Some(load_ros_pair(Path::new(l), Path::new(r)))
 }
 
+/// A `--calib` argument as a stereo calibration: one file (OpenCV YAML/XML, KITTI raw,
+/// stereodist's rig file) or a ROS camera_info pair written `LEFT.yaml,RIGHT.yaml`.
+pub fn load_calibration(path: &Path) -> Result<StereoCalibration> {
+    ros_pair(path).unwrap_or_else(|| load_stereo_calib(path))
+}
+
 impl PreparedPair {
     /// What the pair was made from (file names), for titles.
     pub fn name(&self) -> &str {

@@ -6,6 +6,8 @@
 //! tests; the bad-input tests use small pictures made here, so they need no render.
 
 mod convergence;
+mod depth_rectified;
+mod rectify;
 
 use serde_json::Value;
 use std::path::{Path, PathBuf};
