@@ -7,6 +7,7 @@ mod measure;
 mod output;
 mod rectify;
 mod rig;
+mod serve;
 
 use clap::{Parser, Subcommand};
 use std::process::ExitCode;
@@ -38,6 +39,8 @@ enum Command {
     Rig(rig::RigArgs),
     /// Rectify a calibrated pair: write the row-aligned, undistorted pictures.
     Rectify(rectify::RectifyArgs),
+    /// Point-and-click measuring in the browser: a local web page on 127.0.0.1.
+    Serve(serve::ServeArgs),
 }
 
 fn main() -> ExitCode {
@@ -49,6 +52,7 @@ fn main() -> ExitCode {
         Command::Eval(a) => eval::run(a),
         Command::Rig(a) => rig::run(a),
         Command::Rectify(a) => rectify::run(a),
+        Command::Serve(a) => serve::run(a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

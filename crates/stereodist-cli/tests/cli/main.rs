@@ -8,6 +8,7 @@
 mod convergence;
 mod depth_rectified;
 mod rectify;
+mod serve;
 
 use serde_json::Value;
 use std::path::{Path, PathBuf};

@@ -1,0 +1,1117 @@
+//! The server's state (the pairs it holds) and its routes.
+
+use crate::error::ApiError;
+use crate::pairs::{self, Flags, ShownPicture};
+use axum::body::{Body, Bytes};
+use axum::extract::rejection::JsonRejection;
+use axum::extract::{DefaultBodyLimit, FromRequest, Multipart, Path, Request, State};
+use axum::http::{header, HeaderValue, Method as HttpMethod, StatusCode, Uri};
+use axum::response::{IntoResponse, Response};
+use axum::routing::{get, post};
+use axum::{Json, Router};
+use http_body_util::BodyExt;
+use serde::{Deserialize, Serialize};
+use std::collections::{HashMap, VecDeque};
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::{Arc, RwLock};
+use stereodist::{
+    compute_disparity, default_max_disp, paper_scene, unrectify_disparity, AlignOptions, Angle,
+    CameraSource, DenseOptions, DisparityMap, FocalSpec, GrayImage, LeftPx, Length, MeasureOptions,
+    Measurement, Method, PreparedPair, Rig, RigSpec, SbsLayout, StereoInput,
+};
+use tokio::sync::{OnceCell, Semaphore};
+
+/// Largest upload, bytes per request.
+pub const UPLOAD_LIMIT: usize = 64 * 1024 * 1024;
+/// Uploaded pairs kept in memory; the oldest upload goes first, the first pair never.
+pub const MAX_UPLOADED_PAIRS: usize = 8;
+/// Largest number of points in one measure request.
+pub const MAX_POINTS: usize = 1000;
+/// Largest dense cost volume (pixels × disparities) of the depth overlay; larger pairs
+/// are matched at half (quarter, …) resolution and the map scaled back up.
+const DEPTH_MAX_CELLS: u64 = 64_000_000;
+
+/// How the server measures and what it accepts.
+#[derive(Debug, Clone)]
+pub struct ServerConfig {
+    /// Largest request body of an upload, bytes (413 beyond).
+    pub upload_limit: usize,
+    /// Uploaded pairs kept (the oldest is dropped first; the first pair is kept).
+    pub max_uploads: usize,
+    /// Matching settings; `matching.max_disp` is replaced per pair by `max_disp`.
+    pub measure: MeasureOptions,
+    /// Largest disparity searched, px; `None`: [`stereodist::default_max_disp`] of
+    /// each pair's width.
+    pub max_disp: Option<i32>,
+    /// Answer only requests whose `Host` is `localhost` or an IP address: a page on
+    /// another site cannot then reach the server through a name of its own that
+    /// resolves to 127.0.0.1 (DNS rebinding). Off when listening on the network.
+    pub loopback_only: bool,
+}
+
+impl Default for ServerConfig {
+    fn default() -> Self {
+        ServerConfig {
+            upload_limit: UPLOAD_LIMIT,
+            max_uploads: MAX_UPLOADED_PAIRS,
+            measure: MeasureOptions::default(),
+            max_disp: None,
+            loopback_only: true,
+        }
+    }
+}
+
+/// The dense depth of a pair, computed once on first request.
+struct Depth {
+    width: usize,
+    height: usize,
+    min_m: Option<f64>,
+    max_m: Option<f64>,
+    valid_share: f64,
+    scale: usize,
+    min_disp_px: i32,
+    max_disp_px: i32,
+    data: Bytes,
+}
+
+/// One pair the server holds.
+struct PairEntry {
+    id: String,
+    name: String,
+    pair: PreparedPair,
+    opts: MeasureOptions,
+    left_png: Bytes,
+    right_png: Bytes,
+    truth: Option<Truth>,
+    depth: OnceCell<Arc<Depth>>,
+}
+
+#[derive(Debug, Clone, Serialize)]
+struct Truth {
+    markers: Vec<TruthMarker>,
+}
+
+#[derive(Debug, Clone, Serialize)]
+struct TruthMarker {
+    label: String,
+    distance_m: f64,
+    x: f64,
+    y: f64,
+    width_m: f64,
+    height_m: f64,
+    width_px: f64,
+}
+
+#[derive(Default)]
+struct Pairs {
+    map: HashMap<String, Arc<PairEntry>>,
+    /// Uploaded pairs, oldest first.
+    uploads: VecDeque<String>,
+}
+
+struct Inner {
+    config: ServerConfig,
+    pairs: RwLock<Pairs>,
+    next_id: AtomicU64,
+    first_name: String,
+    /// CPU-bound work (measuring, opening, depth) runs this many at a time; the rest
+    /// wait their turn instead of each taking a thread and its memory.
+    workers: Semaphore,
+}
+
+/// The server's state: the pairs it holds (`"0"` first) and its settings. Cheap to clone.
+#[derive(Clone)]
+pub struct AppState {
+    inner: Arc<Inner>,
+}
+
+impl std::fmt::Debug for AppState {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("AppState")
+            .field("first", &self.inner.first_name)
+            .finish()
+    }
+}
+
+/// What the first pair is.
+// Made once per server; boxing the larger variant would only add noise.
+#[allow(clippy::large_enum_variant)]
+#[derive(Debug, Clone)]
+pub enum FirstPair {
+    /// The rendered demo scene at this baseline, metres.
+    Demo(f64),
+    /// Pictures the user opened, with the camera constants given.
+    Input(StereoInput, RigSpec),
+}
+
+fn encode_png(p: &ShownPicture) -> Result<Bytes, ApiError> {
+    use image::codecs::png::{CompressionType, FilterType, PngEncoder};
+    use image::{ExtendedColorType, ImageEncoder};
+    let mut out = Vec::new();
+    let enc = PngEncoder::new_with_quality(&mut out, CompressionType::Fast, FilterType::Adaptive);
+    let r = match p {
+        ShownPicture::Rgb {
+            width,
+            height,
+            data,
+        } => enc.write_image(data, *width as u32, *height as u32, ExtendedColorType::Rgb8),
+        ShownPicture::Grey {
+            width,
+            height,
+            data,
+        } => enc.write_image(data, *width as u32, *height as u32, ExtendedColorType::L8),
+    };
+    r.map_err(|e| ApiError::internal(format!("cannot encode the picture as PNG: {e}")))?;
+    Ok(Bytes::from(out))
+}
+
+fn demo_truth(pair: &PreparedPair) -> Truth {
+    let f = pair.rig().focal_px();
+    Truth {
+        markers: paper_scene()
+            .markers
+            .into_iter()
+            .map(|m| TruthMarker {
+                width_px: m.width_m * f / m.distance_m,
+                label: m.label,
+                distance_m: m.distance_m,
+                x: m.left_px.0,
+                y: m.left_px.1,
+                width_m: m.width_m,
+                height_m: m.height_m,
+            })
+            .collect(),
+    }
+}
+
+/// Everything slow about a new pair: opening, rectifying, encoding the PNGs.
+fn build_entry(
+    id: String,
+    pair: PreparedPair,
+    truth: Option<Truth>,
+    config: &ServerConfig,
+) -> Result<PairEntry, ApiError> {
+    let (l, r) = pairs::shown(&pair);
+    let (lp, rp) = std::thread::scope(|scope| {
+        let right = scope.spawn(|| encode_png(&r));
+        let left = encode_png(&l);
+        (left, right.join())
+    });
+    let rp = rp.map_err(|_| ApiError::internal("encoding the right picture failed"))?;
+    let (lp, rp) = (lp?, rp?);
+    let mut opts = config.measure.clone();
+    opts.matching.max_disp = config
+        .max_disp
+        .unwrap_or_else(|| default_max_disp(pair.left().width()));
+    Ok(PairEntry {
+        id,
+        name: pair.name().to_string(),
+        pair,
+        opts,
+        left_png: lp,
+        right_png: rp,
+        truth,
+        depth: OnceCell::new(),
+    })
+}
+
+impl AppState {
+    /// Opens the first pair (id `"0"`); blocks while reading (or rendering) it.
+    pub fn new(config: ServerConfig, first: FirstPair) -> Result<AppState, ApiError> {
+        let (pair, truth) = match first {
+            FirstPair::Demo(b) => {
+                let p = pairs::demo(b).map_err(|e| ApiError::library("demo scene", e))?;
+                let t = demo_truth(&p);
+                (p, Some(t))
+            }
+            FirstPair::Input(input, spec) => (
+                pairs::open(input, &spec, Flags::Cli).map_err(|e| ApiError::library("", e))?,
+                None,
+            ),
+        };
+        let entry = build_entry("0".into(), pair, truth, &config)?;
+        let first_name = entry.name.clone();
+        let mut pairs = Pairs::default();
+        pairs.map.insert("0".into(), Arc::new(entry));
+        Ok(AppState {
+            inner: Arc::new(Inner {
+                config,
+                pairs: RwLock::new(pairs),
+                next_id: AtomicU64::new(1),
+                first_name,
+                workers: Semaphore::new(
+                    std::thread::available_parallelism().map_or(2, |n| n.get()),
+                ),
+            }),
+        })
+    }
+
+    /// The name of the first pair (`demo scene (B = 0.2 m)`, file names).
+    pub fn first_name(&self) -> &str {
+        &self.inner.first_name
+    }
+
+    /// Runs CPU-bound `f` on the blocking pool, at most `workers` at a time.
+    async fn run_blocking<T: Send + 'static>(
+        &self,
+        what: &str,
+        f: impl FnOnce() -> Result<T, ApiError> + Send + 'static,
+    ) -> Result<T, ApiError> {
+        let _permit = self
+            .inner
+            .workers
+            .acquire()
+            .await
+            .map_err(|_| ApiError::internal("the server is stopping"))?;
+        tokio::task::spawn_blocking(f)
+            .await
+            .map_err(|e| ApiError::internal(format!("{what} failed: {e}")))?
+    }
+
+    fn get(&self, id: &str) -> Result<Arc<PairEntry>, ApiError> {
+        let pairs = self.inner.pairs.read().unwrap_or_else(|e| e.into_inner());
+        pairs
+            .map
+            .get(id)
+            .cloned()
+            .ok_or_else(|| ApiError::not_found(format!("no pair with id '{id}'")))
+    }
+
+    fn insert(&self, entry: PairEntry) -> Arc<PairEntry> {
+        let entry = Arc::new(entry);
+        let mut pairs = self.inner.pairs.write().unwrap_or_else(|e| e.into_inner());
+        pairs.map.insert(entry.id.clone(), entry.clone());
+        pairs.uploads.push_back(entry.id.clone());
+        while pairs.uploads.len() > self.inner.config.max_uploads.max(1) {
+            if let Some(old) = pairs.uploads.pop_front() {
+                pairs.map.remove(&old);
+            }
+        }
+        entry
+    }
+}
+
+/// The page and the API on one router.
+pub fn router(state: AppState) -> Router {
+    let limit = state.inner.config.upload_limit;
+    Router::new()
+        .route("/", get(index))
+        .route("/index.html", get(index))
+        .route("/assets/{file}", get(asset))
+        .route(
+            "/api/pairs",
+            get(list_pairs)
+                .post(upload)
+                .layer(DefaultBodyLimit::max(limit)),
+        )
+        .route("/api/pairs/{id}", get(pair_info))
+        .route("/api/pairs/{id}/left.png", get(left_png))
+        .route("/api/pairs/{id}/right.png", get(right_png))
+        .route("/api/pairs/{id}/measure", post(measure))
+        .route("/api/pairs/{id}/depth", get(depth_info))
+        .route("/api/pairs/{id}/depth.f32", get(depth_data))
+        .fallback(not_found)
+        .method_not_allowed_fallback(method_not_allowed)
+        .layer(axum::middleware::from_fn_with_state(
+            state.clone(),
+            check_host,
+        ))
+        .layer(axum::middleware::map_response(json_errors))
+        .with_state(state)
+}
+
+/// The host name of a `Host` header: without the port, without IPv6 brackets.
+fn host_name(h: &str) -> &str {
+    if let Some(rest) = h.strip_prefix('[') {
+        return rest.split(']').next().unwrap_or(rest);
+    }
+    h.rsplit_once(':').map_or(h, |(name, _)| name)
+}
+
+async fn check_host(
+    State(s): State<AppState>,
+    req: Request,
+    next: axum::middleware::Next,
+) -> Response {
+    if s.inner.config.loopback_only {
+        if let Some(h) = req.headers().get(header::HOST) {
+            let text = h.to_str().unwrap_or("");
+            let name = host_name(text).trim_end_matches('.');
+            let ok = name.eq_ignore_ascii_case("localhost")
+                || name.to_ascii_lowercase().ends_with(".localhost")
+                || name.parse::<std::net::IpAddr>().is_ok();
+            if !ok {
+                return ApiError::new(
+                    StatusCode::FORBIDDEN,
+                    format!("this server answers only to 127.0.0.1 or localhost, not to the host '{text}'"),
+                )
+                .into_response();
+            }
+        }
+    }
+    next.run(req).await
+}
+
+/// Every error answer is JSON, whoever made it (a rejection of axum's, a fallback).
+async fn json_errors(res: Response) -> Response {
+    let status = res.status();
+    if !(status.is_client_error() || status.is_server_error()) {
+        return res;
+    }
+    let is_json = res
+        .headers()
+        .get(header::CONTENT_TYPE)
+        .and_then(|v| v.to_str().ok())
+        .is_some_and(|v| v.starts_with("application/json"));
+    if is_json {
+        return res;
+    }
+    let (parts, body) = res.into_parts();
+    let text = axum::body::to_bytes(body, 16 * 1024)
+        .await
+        .map(|b| String::from_utf8_lossy(&b).trim().to_string())
+        .unwrap_or_default();
+    let message = if text.is_empty() {
+        status.canonical_reason().unwrap_or("error").to_string()
+    } else {
+        text
+    };
+    let mut out = ApiError::new(status, message).into_response();
+    for name in [header::ALLOW] {
+        if let Some(v) = parts.headers.get(&name) {
+            out.headers_mut().insert(name, v.clone());
+        }
+    }
+    out
+}
+
+async fn not_found(uri: Uri) -> ApiError {
+    ApiError::not_found(format!("nothing at {}", uri.path()))
+}
+
+async fn method_not_allowed(method: HttpMethod, uri: Uri) -> ApiError {
+    ApiError::new(
+        StatusCode::METHOD_NOT_ALLOWED,
+        format!("{method} is not allowed on {}", uri.path()),
+    )
+}
+
+// ---------------------------------------------------------------- the page
+
+const INDEX_HTML: &str = include_str!("../assets/index.html");
+const APP_JS: &str = include_str!("../assets/app.js");
+const APP_CSS: &str = include_str!("../assets/app.css");
+
+fn with_type(content_type: &'static str, body: impl Into<Body>) -> Response {
+    (
+        [
+            (header::CONTENT_TYPE, HeaderValue::from_static(content_type)),
+            (header::CACHE_CONTROL, HeaderValue::from_static("no-cache")),
+        ],
+        body.into(),
+    )
+        .into_response()
+}
+
+async fn index() -> Response {
+    with_type("text/html; charset=utf-8", INDEX_HTML)
+}
+
+async fn asset(Path(file): Path<String>) -> Result<Response, ApiError> {
+    match file.as_str() {
+        "app.js" => Ok(with_type("text/javascript; charset=utf-8", APP_JS)),
+        "app.css" => Ok(with_type("text/css; charset=utf-8", APP_CSS)),
+        _ => Err(ApiError::not_found(format!("no asset '{file}'"))),
+    }
+}
+
+// ---------------------------------------------------------------- pairs
+
+#[derive(Debug, Clone, Serialize)]
+struct CameraJson {
+    baseline_m: f64,
+    focal_px: f64,
+    hfov_deg: f64,
+    cx_left_px: f64,
+    cx_right_px: f64,
+    cy_px: f64,
+    source: String,
+}
+
+impl CameraJson {
+    fn of(rig: &Rig) -> Self {
+        CameraJson {
+            baseline_m: rig.baseline_m,
+            focal_px: rig.focal_px(),
+            hfov_deg: rig.hfov().deg(),
+            cx_left_px: rig.left.cx,
+            cx_right_px: rig.right.cx,
+            cy_px: rig.left.cy,
+            source: rig.source.to_string(),
+        }
+    }
+}
+
+#[derive(Debug, Clone, Serialize)]
+struct PairJson<'a> {
+    id: &'a str,
+    name: &'a str,
+    width: usize,
+    height: usize,
+    left_url: String,
+    right_url: String,
+    camera: CameraJson,
+    max_disp_px: i32,
+    min_disp_px: i32,
+    rectified: bool,
+    notes: &'a [String],
+    truth: Option<&'a Truth>,
+}
+
+fn pair_json(e: &PairEntry) -> serde_json::Value {
+    let j = PairJson {
+        id: &e.id,
+        name: &e.name,
+        width: e.pair.left().width(),
+        height: e.pair.left().height(),
+        left_url: format!("/api/pairs/{}/left.png", e.id),
+        right_url: format!("/api/pairs/{}/right.png", e.id),
+        camera: CameraJson::of(e.pair.rig()),
+        max_disp_px: e.opts.matching.max_disp,
+        min_disp_px: e.opts.matching.min_disp,
+        rectified: e.pair.rectification().is_some(),
+        notes: e.pair.notes(),
+        truth: e.truth.as_ref(),
+    };
+    serde_json::to_value(j).unwrap_or_default()
+}
+
+async fn list_pairs(State(s): State<AppState>) -> Json<serde_json::Value> {
+    let pairs = s.inner.pairs.read().unwrap_or_else(|e| e.into_inner());
+    let mut list: Vec<(&String, &Arc<PairEntry>)> = pairs.map.iter().collect();
+    list.sort_by_key(|(id, _)| id.parse::<u64>().unwrap_or(u64::MAX));
+    let out: Vec<serde_json::Value> = list
+        .into_iter()
+        .map(|(id, e)| serde_json::json!({"id": id, "name": e.name}))
+        .collect();
+    Json(serde_json::json!({ "pairs": out }))
+}
+
+async fn pair_info(
+    State(s): State<AppState>,
+    Path(id): Path<String>,
+) -> Result<Json<serde_json::Value>, ApiError> {
+    let e = s.get(&id)?;
+    Ok(Json(pair_json(&e)))
+}
+
+fn png(bytes: Bytes) -> Response {
+    with_type("image/png", bytes)
+}
+
+async fn left_png(State(s): State<AppState>, Path(id): Path<String>) -> Result<Response, ApiError> {
+    Ok(png(s.get(&id)?.left_png.clone()))
+}
+
+async fn right_png(
+    State(s): State<AppState>,
+    Path(id): Path<String>,
+) -> Result<Response, ApiError> {
+    Ok(png(s.get(&id)?.right_png.clone()))
+}
+
+// ---------------------------------------------------------------- uploads
+
+/// Beyond this much, an over-limit upload is no longer read to its end (the connection
+/// is closed instead).
+const DRAIN_LIMIT: u64 = 1 << 30;
+
+/// Reads the whole body, keeping at most `limit` bytes: an upload over the limit is
+/// read to its end (up to [`DRAIN_LIMIT`]) so that the client gets the 413 answer
+/// instead of a connection reset while it is still sending.
+async fn read_limited(body: Body, limit: usize) -> Result<Vec<u8>, ApiError> {
+    let mut body = body;
+    let mut buf = Vec::new();
+    let mut total: u64 = 0;
+    while let Some(frame) = body.frame().await {
+        let frame =
+            frame.map_err(|e| ApiError::bad_request(format!("the upload broke off: {e}")))?;
+        let Ok(data) = frame.into_data() else {
+            continue;
+        };
+        total += data.len() as u64;
+        if total > limit as u64 {
+            buf = Vec::new();
+            if total > DRAIN_LIMIT {
+                break;
+            }
+            continue;
+        }
+        buf.extend_from_slice(&data);
+    }
+    if total > limit as u64 {
+        return Err(ApiError::too_large(limit));
+    }
+    Ok(buf)
+}
+
+const FORM_FIELDS: &str =
+    "left, right, photo, layout, baseline_m, hfov_deg, focal_px, cx_left_px, cx_right_px, cy_px, convergence_deg, align";
+
+fn form_number(name: &str, text: &str) -> Result<f64, ApiError> {
+    match text.trim().parse::<f64>() {
+        Ok(v) if v.is_finite() => Ok(v),
+        _ => Err(ApiError::unprocessable(format!(
+            "field {name}: expected a number, found '{}'",
+            text.trim()
+        ))),
+    }
+}
+
+async fn upload(State(s): State<AppState>, req: Request) -> Result<Response, ApiError> {
+    let limit = s.inner.config.upload_limit;
+    let announced = req
+        .headers()
+        .get(header::CONTENT_LENGTH)
+        .and_then(|v| v.to_str().ok())
+        .and_then(|v| v.parse::<u64>().ok());
+    if announced.is_some_and(|n| n > DRAIN_LIMIT) {
+        return Err(ApiError::too_large(limit));
+    }
+    let (parts, body) = req.into_parts();
+    let bytes = read_limited(body, limit).await?;
+    let req = Request::from_parts(parts, Body::from(bytes));
+    let mut form = Multipart::from_request(req, &()).await?;
+
+    let mut files: HashMap<&'static str, (String, Vec<u8>)> = HashMap::new();
+    let mut layout = None;
+    let mut spec = RigSpec::default();
+    let (mut hfov, mut focal_px) = (None, None);
+    let mut align = false;
+    while let Some(field) = form.next_field().await? {
+        let name = field.name().unwrap_or("").to_string();
+        match name.as_str() {
+            "left" | "right" | "photo" => {
+                let file_name = field
+                    .file_name()
+                    .filter(|n| !n.is_empty())
+                    .map(|n| {
+                        // Only the name, never a path the browser may add.
+                        n.rsplit(['/', '\\']).next().unwrap_or(n).to_string()
+                    })
+                    .unwrap_or_else(|| name.clone());
+                let data = field.bytes().await?;
+                if data.is_empty() {
+                    continue; // a file input left empty
+                }
+                let key = match name.as_str() {
+                    "left" => "left",
+                    "right" => "right",
+                    _ => "photo",
+                };
+                if files.insert(key, (file_name, data.to_vec())).is_some() {
+                    return Err(ApiError::unprocessable(format!(
+                        "field {name} is given twice"
+                    )));
+                }
+            }
+            _ => {
+                let text = field.text().await?;
+                if text.trim().is_empty() {
+                    continue;
+                }
+                match name.as_str() {
+                    "layout" => {
+                        layout = Some(
+                            text.parse::<SbsLayout>()
+                                .map_err(|e| ApiError::library("field layout", e))?,
+                        );
+                    }
+                    "baseline_m" => {
+                        spec.baseline = Some(Length::from_m(form_number(&name, &text)?))
+                    }
+                    "hfov_deg" => hfov = Some(form_number(&name, &text)?),
+                    "focal_px" => focal_px = Some(form_number(&name, &text)?),
+                    "cx_left_px" => spec.cx_left = Some(form_number(&name, &text)?),
+                    "cx_right_px" => spec.cx_right = Some(form_number(&name, &text)?),
+                    "cy_px" => spec.cy = Some(form_number(&name, &text)?),
+                    "convergence_deg" => {
+                        spec.convergence = Some(Angle::from_deg(form_number(&name, &text)?))
+                    }
+                    "align" => {
+                        align = match text.trim() {
+                            "true" | "1" | "on" => true,
+                            "false" | "0" | "off" => false,
+                            t => {
+                                return Err(ApiError::unprocessable(format!(
+                                    "field align: expected true or false, found '{t}'"
+                                )))
+                            }
+                        }
+                    }
+                    _ => {
+                        return Err(ApiError::unprocessable(format!(
+                            "unknown field '{name}': expected {FORM_FIELDS}"
+                        )))
+                    }
+                }
+            }
+        }
+    }
+    match (hfov, focal_px) {
+        (Some(_), Some(_)) => {
+            return Err(ApiError::unprocessable(
+                "give hfov_deg or focal_px, not both",
+            ))
+        }
+        (Some(a), None) => {
+            spec.focal = Some(FocalSpec::Hfov(Angle::from_deg(a)));
+            spec.focal_flag = Some("hfov_deg".into());
+        }
+        (None, Some(f)) => {
+            spec.focal = Some(FocalSpec::Pixels(f));
+            spec.focal_flag = Some("focal_px".into());
+        }
+        (None, None) => {}
+    }
+    let input = match (
+        files.remove("left"),
+        files.remove("right"),
+        files.remove("photo"),
+    ) {
+        (Some(l), Some(r), None) => {
+            if layout.is_some() {
+                return Err(ApiError::unprocessable(
+                    "layout is for one stereo photo (field photo), not for two pictures",
+                ));
+            }
+            StereoInput::Bytes {
+                left: l.1,
+                right: r.1,
+                left_name: l.0,
+                right_name: r.0,
+            }
+        }
+        (None, None, Some(p)) => StereoInput::PhotoBytes {
+            bytes: p.1,
+            name: p.0,
+            layout,
+        },
+        (None, None, None) => {
+            return Err(ApiError::unprocessable(
+                "no pictures: give the files left and right, or one stereo photo as photo",
+            ))
+        }
+        (Some(_), None, None) | (None, Some(_), None) => {
+            return Err(ApiError::unprocessable(
+                "give both left and right pictures, or one stereo photo as photo",
+            ))
+        }
+        _ => {
+            return Err(ApiError::unprocessable(
+                "give either left and right, or photo, not both",
+            ))
+        }
+    };
+    let id = s.inner.next_id.fetch_add(1, Ordering::Relaxed).to_string();
+    let state = s.clone();
+    let entry = s
+        .run_blocking("opening the pair", move || {
+            let mut pair =
+                pairs::open(input, &spec, Flags::Form).map_err(|e| ApiError::library("", e))?;
+            if align {
+                pair.align(&AlignOptions::default())
+                    .map_err(|e| ApiError::library("field align", e))?;
+            }
+            build_entry(id, pair, None, &state.inner.config)
+        })
+        .await?;
+    let entry = s.insert(entry);
+    Ok((StatusCode::CREATED, Json(pair_json(&entry))).into_response())
+}
+
+// ---------------------------------------------------------------- measuring
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct PointIn {
+    x: f64,
+    y: f64,
+    #[serde(default)]
+    label: Option<String>,
+}
+
+/// Camera constants that replace the pair's; `source` (as in the pair's camera
+/// object) is accepted and ignored, so the page may send the object back edited.
+#[derive(Debug, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct CameraOverride {
+    baseline_m: Option<f64>,
+    hfov_deg: Option<f64>,
+    focal_px: Option<f64>,
+    cx_left_px: Option<f64>,
+    cx_right_px: Option<f64>,
+    cy_px: Option<f64>,
+    #[allow(dead_code)]
+    source: Option<serde_json::Value>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct MeasureRequest {
+    points: Vec<PointIn>,
+    #[serde(default)]
+    camera: Option<CameraOverride>,
+    #[serde(default)]
+    between: bool,
+    #[serde(default)]
+    curve: bool,
+    #[serde(default)]
+    method: Option<String>,
+    /// The disparities searched, px (as `measure --min-disp/--max-disp`); the pair's
+    /// range where not given.
+    #[serde(default)]
+    min_disp_px: Option<i32>,
+    #[serde(default)]
+    max_disp_px: Option<i32>,
+}
+
+#[derive(Debug, Serialize)]
+struct CurveJson {
+    min_disp_px: i32,
+    cost: Vec<f32>,
+}
+
+/// The pair's rig with the request's constants on top.
+fn override_rig(rig: &Rig, c: &CameraOverride) -> Result<Rig, ApiError> {
+    let (w, h) = (rig.width, rig.height);
+    let mut changed = Vec::new();
+    let mut left = rig.left;
+    let mut right = rig.right;
+    let focal = match (c.focal_px, c.hfov_deg) {
+        (Some(f), Some(a)) => {
+            let from_angle = FocalSpec::Hfov(Angle::from_deg(a))
+                .focal_px(w, h)
+                .map_err(|e| ApiError::library("camera.hfov_deg", e))?;
+            if (from_angle - f).abs() > 1e-6 * f.abs().max(1.0) {
+                return Err(ApiError::unprocessable(format!(
+                    "camera: focal_px {f} and hfov_deg {a} disagree ({a}° is {from_angle:.3} px across {w} px): give one of them"
+                )));
+            }
+            Some((f, "focal_px"))
+        }
+        (Some(f), None) => Some((f, "focal_px")),
+        (None, Some(a)) => Some((
+            FocalSpec::Hfov(Angle::from_deg(a))
+                .focal_px(w, h)
+                .map_err(|e| ApiError::library("camera.hfov_deg", e))?,
+            "hfov_deg",
+        )),
+        (None, None) => None,
+    };
+    if let Some((f, name)) = focal {
+        if !(f.is_finite() && f > 0.0) {
+            return Err(ApiError::unprocessable(format!(
+                "camera.focal_px: must be > 0 px, found {f}"
+            )));
+        }
+        if (f - rig.focal_px()).abs() > 1e-9 * f {
+            changed.push(format!(
+                "{name} {}",
+                if name == "hfov_deg" {
+                    c.hfov_deg.unwrap_or(f)
+                } else {
+                    f
+                }
+            ));
+        }
+        // Both axes scale together: the pixels stay square as they were.
+        let ratio = f / rig.left.fx;
+        for k in [&mut left, &mut right] {
+            k.fy *= ratio;
+            k.fx *= ratio;
+        }
+        left.fx = f;
+        right.fx = f;
+    }
+    for (name, v, target, limit) in [
+        ("cx_left_px", c.cx_left_px, 0usize, w),
+        ("cx_right_px", c.cx_right_px, 1, w),
+        ("cy_px", c.cy_px, 2, h),
+    ] {
+        let Some(v) = v else { continue };
+        if !(v.is_finite() && v >= 0.0 && v <= limit as f64) {
+            return Err(ApiError::unprocessable(format!(
+                "camera.{name}: the principal point must lie inside the picture (0 to {limit} px), found {v}"
+            )));
+        }
+        let old = match target {
+            0 => left.cx,
+            1 => right.cx,
+            _ => left.cy,
+        };
+        if v != old {
+            changed.push(format!("{name} {v}"));
+        }
+        match target {
+            0 => left.cx = v,
+            1 => right.cx = v,
+            _ => {
+                left.cy = v;
+                right.cy = v;
+            }
+        }
+    }
+    let baseline = match c.baseline_m {
+        Some(b) => {
+            if !(b.is_finite() && b > 0.0) {
+                return Err(ApiError::unprocessable(format!(
+                    "camera.baseline_m: must be > 0 m, found {b}"
+                )));
+            }
+            if b != rig.baseline_m {
+                changed.push(format!("baseline_m {b}"));
+            }
+            b
+        }
+        None => rig.baseline_m,
+    };
+    let source = if changed.is_empty() {
+        rig.source.clone()
+    } else {
+        CameraSource(format!(
+            "{}; changed on the page: {}",
+            rig.source,
+            changed.join(", ")
+        ))
+    };
+    Rig::new(w, h, left, right, Length::from_m(baseline), source)
+        .map_err(|e| ApiError::library("camera", e))
+}
+
+fn point_name(i: usize, p: &PointIn) -> String {
+    match &p.label {
+        Some(l) => format!("points[{i}] ('{l}')"),
+        None => format!("points[{i}]"),
+    }
+}
+
+async fn measure(
+    State(s): State<AppState>,
+    Path(id): Path<String>,
+    body: Result<Json<MeasureRequest>, JsonRejection>,
+) -> Result<Json<serde_json::Value>, ApiError> {
+    let entry = s.get(&id)?;
+    let Json(req) = body?;
+    if req.points.is_empty() {
+        return Err(ApiError::unprocessable("points: give at least one point"));
+    }
+    if req.points.len() > MAX_POINTS {
+        return Err(ApiError::unprocessable(format!(
+            "points: at most {MAX_POINTS} points per request, found {}",
+            req.points.len()
+        )));
+    }
+    if req.between && req.points.len() != 2 {
+        return Err(ApiError::unprocessable(format!(
+            "between needs exactly two points, found {}",
+            req.points.len()
+        )));
+    }
+    let (w, h) = (entry.pair.left().width(), entry.pair.left().height());
+    let pixels: Vec<LeftPx> = req.points.iter().map(|p| LeftPx::new(p.x, p.y)).collect();
+    for (i, (p, px)) in req.points.iter().zip(&pixels).enumerate() {
+        px.check_inside(w, h)
+            .map_err(|e| ApiError::library(&point_name(i, p), e))?;
+    }
+    let rig = match &req.camera {
+        Some(c) => override_rig(entry.pair.rig(), c)?,
+        None => entry.pair.rig().clone(),
+    };
+    let mut opts = entry.opts.clone();
+    if let Some(m) = &req.method {
+        opts.method = m
+            .parse::<Method>()
+            .map_err(|e| ApiError::library("method", e))?;
+    }
+    if let Some(d) = req.min_disp_px {
+        opts.matching.min_disp = d;
+    }
+    if let Some(d) = req.max_disp_px {
+        opts.matching.max_disp = d;
+    }
+    let (lo, hi) = (opts.matching.min_disp, opts.matching.max_disp);
+    if lo >= hi || hi >= w as i32 || lo <= -(w as i32) {
+        return Err(ApiError::unprocessable(format!(
+            "min_disp_px {lo}, max_disp_px {hi}: need min < max, both within ±{} px (the picture width)",
+            w - 1
+        )));
+    }
+    let labels: Vec<Option<String>> = req.points.into_iter().map(|p| p.label).collect();
+    let e2 = entry.clone();
+    let rig2 = rig.clone();
+    let mut results: Vec<Measurement> = s
+        .run_blocking("measuring", move || {
+            e2.pair
+                .measure_with_rig(&rig2, &pixels, &opts)
+                .map_err(|e| ApiError::library("", e))
+        })
+        .await?;
+    for (m, l) in results.iter_mut().zip(labels) {
+        m.label = l;
+    }
+    let between = if req.between {
+        stereodist::between(&results[0], &results[1], &rig)
+    } else {
+        None
+    };
+    let curves = req.curve.then(|| {
+        results
+            .iter()
+            .map(|m| CurveJson {
+                min_disp_px: m.curve_min_disp,
+                cost: m.curve.clone(),
+            })
+            .collect::<Vec<_>>()
+    });
+    let status_text: Vec<&str> = results.iter().map(|m| m.status.explain()).collect();
+    Ok(Json(serde_json::json!({
+        "measurements": results,
+        "between": between,
+        "status_text": status_text,
+        "curves": curves,
+        "camera": CameraJson::of(&rig),
+    })))
+}
+
+// ---------------------------------------------------------------- depth
+
+fn half(img: &GrayImage) -> GrayImage {
+    let (w, h) = (img.width() / 2, img.height() / 2);
+    GrayImage::from_fn(w, h, |x, y| {
+        let (x, y) = (2 * x, 2 * y);
+        (img.get(x, y) + img.get(x + 1, y) + img.get(x, y + 1) + img.get(x + 1, y + 1)) / 4.0
+    })
+}
+
+fn compute_depth(e: &PairEntry) -> Result<Depth, ApiError> {
+    let (l, r) = e.pair.matching_pictures();
+    let rig = e.pair.rig();
+    let (w, h) = (l.width(), l.height());
+    let (min_d, max_d) = (
+        e.opts.matching.min_disp,
+        e.opts.matching.max_disp.min(w as i32 - 1),
+    );
+    let mut scale = 1usize;
+    let (mut l, mut r) = (l.clone(), r.clone());
+    loop {
+        let cells =
+            (w / scale) as u64 * (h / scale) as u64 * ((max_d - min_d) as u64 / scale as u64 + 1);
+        if cells <= DEPTH_MAX_CELLS || w / scale < 64 || h / scale < 64 {
+            break;
+        }
+        l = half(&l);
+        r = half(&r);
+        scale *= 2;
+    }
+    let s = scale as i32;
+    let opts = DenseOptions::with_range(
+        min_d.div_euclid(s),
+        (max_d / s)
+            .min(l.width() as i32 - 1)
+            .max(min_d.div_euclid(s) + 1),
+    );
+    opts.validate(l.width())
+        .map_err(|err| ApiError::library("depth", err))?;
+    let map = compute_disparity(&l, &r, &opts).map_err(|err| ApiError::library("depth", err))?;
+    // Back to full size: each pixel takes its block's disparity, scaled.
+    let mut full = DisparityMap {
+        width: w,
+        height: h,
+        data: vec![f32::INFINITY; w * h],
+        confidence: vec![0.0; w * h],
+    };
+    for y in 0..h {
+        let my = (y / scale).min(map.height - 1);
+        for x in 0..w {
+            let mx = (x / scale).min(map.width - 1);
+            full.data[y * w + x] = map.data[my * map.width + mx] * scale as f32;
+            full.confidence[y * w + x] = map.confidence[my * map.width + mx];
+        }
+    }
+    // A rectified pair's map goes back into the original left picture's pixels, as
+    // the page shows it; its disparities are then the rectified rig's equivalents.
+    if let Some(rect) = e.pair.rectification() {
+        full = unrectify_disparity(&full, rect).map_err(|err| ApiError::library("depth", err))?;
+    }
+    let mut data = Vec::with_capacity(w * h * 4);
+    let (mut lo, mut hi, mut valid) = (f64::INFINITY, f64::NEG_INFINITY, 0usize);
+    for &d in &full.data {
+        let z = if d.is_finite() {
+            rig.depth_m(d as f64).filter(|z| z.is_finite() && *z > 0.0)
+        } else {
+            None
+        };
+        let v = match z {
+            Some(z) => {
+                valid += 1;
+                lo = lo.min(z);
+                hi = hi.max(z);
+                z as f32
+            }
+            None => f32::NAN,
+        };
+        data.extend_from_slice(&v.to_le_bytes());
+    }
+    Ok(Depth {
+        width: w,
+        height: h,
+        min_m: (valid > 0).then_some(lo),
+        max_m: (valid > 0).then_some(hi),
+        valid_share: valid as f64 / (w * h).max(1) as f64,
+        scale,
+        min_disp_px: opts.min_disp * s,
+        max_disp_px: opts.max_disp * s,
+        data: Bytes::from(data),
+    })
+}
+
+async fn depth_of(s: &AppState, id: &str) -> Result<(Arc<PairEntry>, Arc<Depth>), ApiError> {
+    let entry = s.get(id)?;
+    let e2 = entry.clone();
+    let depth = entry
+        .depth
+        .get_or_try_init(|| async move {
+            s.run_blocking("the depth map", move || compute_depth(&e2).map(Arc::new))
+                .await
+        })
+        .await?
+        .clone();
+    Ok((entry, depth))
+}
+
+async fn depth_info(
+    State(s): State<AppState>,
+    Path(id): Path<String>,
+) -> Result<Json<serde_json::Value>, ApiError> {
+    let (e, d) = depth_of(&s, &id).await?;
+    Ok(Json(serde_json::json!({
+        "width": d.width,
+        "height": d.height,
+        "min_m": d.min_m,
+        "max_m": d.max_m,
+        "valid_share": d.valid_share,
+        "scale": d.scale,
+        "min_disp_px": d.min_disp_px,
+        "max_disp_px": d.max_disp_px,
+        "data_url": format!("/api/pairs/{}/depth.f32", e.id),
+    })))
+}
+
+async fn depth_data(
+    State(s): State<AppState>,
+    Path(id): Path<String>,
+) -> Result<Response, ApiError> {
+    let (_, d) = depth_of(&s, &id).await?;
+    Ok(with_type("application/octet-stream", d.data.clone()))
+}

@@ -1,0 +1,134 @@
+//! One error type for every answer that is not a success: `{"error": "<one line>"}`
+//! with a 4xx status (a 5xx only for a fault of the server itself).
+
+use axum::http::StatusCode;
+use axum::response::{IntoResponse, Response};
+use axum::Json;
+
+/// An error answer: its status and one line for people.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct ApiError {
+    pub status: StatusCode,
+    pub message: String,
+}
+
+impl ApiError {
+    pub fn new(status: StatusCode, message: impl Into<String>) -> Self {
+        let message: String = message.into();
+        ApiError {
+            status,
+            message: message.replace('\n', " "),
+        }
+    }
+
+    pub fn bad_request(message: impl Into<String>) -> Self {
+        ApiError::new(StatusCode::BAD_REQUEST, message)
+    }
+
+    pub fn unprocessable(message: impl Into<String>) -> Self {
+        ApiError::new(StatusCode::UNPROCESSABLE_ENTITY, message)
+    }
+
+    pub fn not_found(message: impl Into<String>) -> Self {
+        ApiError::new(StatusCode::NOT_FOUND, message)
+    }
+
+    pub fn too_large(limit: usize) -> Self {
+        ApiError::new(
+            StatusCode::PAYLOAD_TOO_LARGE,
+            format!(
+                "the upload is over the limit of {} MiB per request",
+                limit as f64 / (1024.0 * 1024.0)
+            ),
+        )
+    }
+
+    pub fn internal(message: impl Into<String>) -> Self {
+        ApiError::new(StatusCode::INTERNAL_SERVER_ERROR, message)
+    }
+
+    /// The library's refusal, prefixed with what was being done (`left: …`).
+    pub fn library(context: &str, e: stereodist::Error) -> Self {
+        use stereodist::Error as E;
+        let status = match &e {
+            E::Io { .. } | E::Parse { .. } => StatusCode::BAD_REQUEST,
+            E::Decode { .. }
+            | E::TooLarge { .. }
+            | E::SizeMismatch { .. }
+            | E::InvalidValue { .. }
+            | E::Point { .. }
+            | E::NoFocalLength(_) => StatusCode::UNPROCESSABLE_ENTITY,
+            // The library's error is non-exhaustive in spirit: anything new is the
+            // request's fault until shown otherwise.
+            #[allow(unreachable_patterns)]
+            _ => StatusCode::UNPROCESSABLE_ENTITY,
+        };
+        let text = e.to_string();
+        let message = if context.is_empty() {
+            text
+        } else {
+            format!("{context}: {text}")
+        };
+        ApiError::new(status, message)
+    }
+}
+
+impl std::fmt::Display for ApiError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{} {}", self.status.as_u16(), self.message)
+    }
+}
+
+impl std::error::Error for ApiError {}
+
+impl IntoResponse for ApiError {
+    fn into_response(self) -> Response {
+        (
+            self.status,
+            Json(serde_json::json!({ "error": self.message })),
+        )
+            .into_response()
+    }
+}
+
+impl From<axum::extract::rejection::JsonRejection> for ApiError {
+    fn from(r: axum::extract::rejection::JsonRejection) -> Self {
+        use axum::extract::rejection::JsonRejection as J;
+        let status = match &r {
+            J::JsonDataError(_) => StatusCode::UNPROCESSABLE_ENTITY,
+            J::MissingJsonContentType(_) => StatusCode::UNSUPPORTED_MEDIA_TYPE,
+            _ => r.status(),
+        };
+        // A rejection is always the request's fault.
+        let status = if status.is_client_error() {
+            status
+        } else {
+            StatusCode::BAD_REQUEST
+        };
+        ApiError::new(status, r.body_text())
+    }
+}
+
+impl From<axum::extract::multipart::MultipartError> for ApiError {
+    fn from(e: axum::extract::multipart::MultipartError) -> Self {
+        let status = e.status();
+        let status = if status.is_client_error() {
+            status
+        } else {
+            StatusCode::BAD_REQUEST
+        };
+        ApiError::new(status, format!("bad multipart upload: {}", e.body_text()))
+    }
+}
+
+impl From<axum::extract::multipart::MultipartRejection> for ApiError {
+    fn from(r: axum::extract::multipart::MultipartRejection) -> Self {
+        let status = r.status();
+        let status = if status.is_client_error() {
+            status
+        } else {
+            StatusCode::BAD_REQUEST
+        };
+        ApiError::new(status, r.body_text())
+    }
+}
