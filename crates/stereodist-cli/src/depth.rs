@@ -7,7 +7,7 @@
 //! back to the original left picture (`unrectify_disparity`): a depth map is only of
 //! use in the pixels of the picture the user has.
 
-use crate::measure::CameraArgs;
+use crate::measure::{CameraArgs, PairArgs};
 use anyhow::{Context, Result};
 use clap::{Args, ValueEnum};
 use std::fmt::Write as _;
@@ -18,8 +18,7 @@ use std::time::{Duration, Instant};
 use stereodist::{
     compute_disparity, decode_rgb, depth_m, depth_stats, original_left_point, prepare,
     unrectify_disparity, write_atomic, write_depth_outputs, AlignOptions, DenseCost, DenseMethod,
-    DenseOptions, DisparityMap, Paths, PointColors, Rectification, Rig, SbsLayout, StereoInput,
-    DEPTH_PNG_MAX_M,
+    DenseOptions, DisparityMap, Paths, PointColors, Rectification, Rig, DEPTH_PNG_MAX_M,
 };
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
@@ -38,21 +37,10 @@ pub enum CostArg {
 
 #[derive(Args, Debug)]
 pub struct DepthArgs {
-    /// Left picture (PNG or JPEG), or one stereo photograph: an MPO file, a .jps, or a
-    /// side-by-side / over-under picture with --sbs / --over-under. The maps are in the
-    /// left picture's pixels, also when the pair is rectified before matching.
-    pub left: PathBuf,
-    /// Right picture (PNG or JPEG), same size as the left; omitted for a stereo photograph.
-    pub right: Option<PathBuf>,
-    /// The one picture holds both views side by side: `parallel` (left view on the
-    /// left half) or `cross` (left view on the right half, as in .jps files).
-    #[arg(long, value_name = "LAYOUT", value_parser = parse_sbs, conflicts_with_all = ["right", "over_under"])]
-    pub sbs: Option<SbsLayout>,
-    /// The one picture holds both views, the left view on top.
-    #[arg(long, conflicts_with = "right")]
-    pub over_under: bool,
+    #[command(flatten)]
+    pub pair: PairArgs,
     /// Correct the right picture's vertical offset, roll and scale before matching (see
-    /// `measure --align`); what was found is printed on stderr.
+    /// `measure --align`); what was found is in the summary.
     #[arg(long)]
     pub align: bool,
     #[command(flatten)]
@@ -83,20 +71,13 @@ pub struct DepthArgs {
     #[arg(long)]
     pub fill: bool,
     /// Folder for disparity.pfm, depth.pfm, depth.png, disparity.png, depth_color.png
-    /// and confidence.png (created if missing).
+    /// and confidence.png (created if missing). The maps are in the left picture's
+    /// pixels, also when the pair is rectified before matching.
     #[arg(short = 'o', long = "out", value_name = "OUT_DIR")]
     pub out: PathBuf,
     /// Also write a coloured point cloud (binary PLY, metres) to FILE.
     #[arg(long, value_name = "FILE")]
     pub ply: Option<PathBuf>,
-}
-
-fn parse_sbs(s: &str) -> Result<SbsLayout, String> {
-    match s {
-        "parallel" => Ok(SbsLayout::Parallel),
-        "cross" => Ok(SbsLayout::Cross),
-        _ => Err(format!("'{s}': expected parallel or cross")),
-    }
 }
 
 fn parse_paths(s: &str) -> Result<u32, String> {
@@ -133,20 +114,7 @@ pub fn run(a: DepthArgs) -> Result<()> {
     let started = Instant::now();
     let progress = Progress::start();
     progress.stage("reading the pictures");
-    let input = match &a.right {
-        Some(right) => StereoInput::Files {
-            left: a.left.clone(),
-            right: right.clone(),
-        },
-        None => StereoInput::Photo {
-            path: a.left.clone(),
-            layout: if a.over_under {
-                Some(SbsLayout::OverUnder)
-            } else {
-                a.sbs
-            },
-        },
-    };
+    let input = a.pair.input();
     let mut pair = prepare(input, &a.camera.spec())?;
     let mut remarks = Vec::new();
     if a.align {
@@ -177,7 +145,7 @@ pub fn run(a: DepthArgs) -> Result<()> {
     }
     let colour = match &a.ply {
         Some(_) if !pair.left_file_bytes().is_empty() => {
-            decode_rgb(pair.left_file_bytes(), &a.left)?
+            decode_rgb(pair.left_file_bytes(), &a.pair.left)?
         }
         _ => None,
     };

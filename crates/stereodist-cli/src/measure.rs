@@ -158,8 +158,9 @@ impl MatchArgs {
     }
 }
 
-#[derive(Args, Debug)]
-pub struct MeasureArgs {
+/// The pictures of a pair: two files, or one stereo photograph.
+#[derive(Args, Debug, Clone)]
+pub struct PairArgs {
     /// Left picture (PNG or JPEG), or one stereo photograph: an MPO file, a .jps, or
     /// a side-by-side / over-under picture with --sbs / --over-under.
     pub left: PathBuf,
@@ -172,6 +173,49 @@ pub struct MeasureArgs {
     /// The one picture holds both views, the left view on top.
     #[arg(long, conflicts_with = "right")]
     pub over_under: bool,
+}
+
+impl PairArgs {
+    pub fn input(&self) -> StereoInput {
+        input_of(&self.left, self.right.as_ref(), self.sbs, self.over_under)
+    }
+}
+
+/// Two files, or one stereo photograph with its layout (`None`: MPO or .jps).
+pub fn input_of(
+    left: &Path,
+    right: Option<&PathBuf>,
+    sbs: Option<SbsLayout>,
+    over_under: bool,
+) -> StereoInput {
+    match right {
+        Some(right) => StereoInput::Files {
+            left: left.to_path_buf(),
+            right: right.clone(),
+        },
+        None => StereoInput::Photo {
+            path: left.to_path_buf(),
+            layout: if over_under {
+                Some(SbsLayout::OverUnder)
+            } else {
+                sbs
+            },
+        },
+    }
+}
+
+pub fn parse_sbs(s: &str) -> Result<SbsLayout, String> {
+    match s {
+        "parallel" => Ok(SbsLayout::Parallel),
+        "cross" => Ok(SbsLayout::Cross),
+        _ => Err(format!("'{s}': expected parallel or cross")),
+    }
+}
+
+#[derive(Args, Debug)]
+pub struct MeasureArgs {
+    #[command(flatten)]
+    pub pair: PairArgs,
     /// A point in the left picture, px: X,Y (pixel centres at integers). May repeat.
     #[arg(long = "at", value_name = "X,Y", value_parser = parse_point, allow_hyphen_values = true)]
     pub at: Vec<(f64, f64)>,
@@ -193,14 +237,6 @@ pub struct MeasureArgs {
     pub camera: CameraArgs,
     #[command(flatten)]
     pub matching: MatchArgs,
-}
-
-fn parse_sbs(s: &str) -> Result<SbsLayout, String> {
-    match s {
-        "parallel" => Ok(SbsLayout::Parallel),
-        "cross" => Ok(SbsLayout::Cross),
-        _ => Err(format!("'{s}': expected parallel or cross")),
-    }
 }
 
 /// The disparities the user bounded the search to, also bound the corner matching of
@@ -300,20 +336,7 @@ pub fn run(a: MeasureArgs) -> Result<()> {
     if a.between && points.len() != 2 {
         bail!("--between needs exactly two points, found {}", points.len());
     }
-    let input = match &a.right {
-        Some(right) => StereoInput::Files {
-            left: a.left.clone(),
-            right: right.clone(),
-        },
-        None => StereoInput::Photo {
-            path: a.left.clone(),
-            layout: if a.over_under {
-                Some(SbsLayout::OverUnder)
-            } else {
-                a.sbs
-            },
-        },
-    };
+    let input = a.pair.input();
     let mut pair = prepare(input, &a.camera.spec())?;
     if a.align {
         let opts = align_options(&a.matching);

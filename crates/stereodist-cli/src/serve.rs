@@ -1,13 +1,13 @@
 //! `stereodist serve`: the point-and-click page on a local web server.
 
-use crate::measure::{CameraArgs, MatchArgs};
+use crate::measure::{input_of, parse_sbs, CameraArgs, MatchArgs};
 use anyhow::{bail, Context, Result};
 use clap::Args;
 use std::io::{IsTerminal, Write};
 use std::net::{IpAddr, SocketAddr};
 use std::path::PathBuf;
 use std::time::Instant;
-use stereodist::{SbsLayout, StereoInput};
+use stereodist::SbsLayout;
 use stereodist_web::{AppState, FirstPair, ServerConfig};
 
 #[derive(Args, Debug)]
@@ -43,14 +43,6 @@ pub struct ServeArgs {
     pub matching: MatchArgs,
 }
 
-fn parse_sbs(s: &str) -> Result<SbsLayout, String> {
-    match s {
-        "parallel" => Ok(SbsLayout::Parallel),
-        "cross" => Ok(SbsLayout::Cross),
-        _ => Err(format!("'{s}': expected parallel or cross")),
-    }
-}
-
 /// Whether any camera option was given (they need pictures).
 fn camera_given(c: &CameraArgs) -> bool {
     c.baseline.is_some()
@@ -69,23 +61,9 @@ pub fn run(a: ServeArgs) -> Result<()> {
     if a.upload_limit == 0 {
         bail!("--upload-limit: must be at least 1 MiB");
     }
-    let first = match (&a.left, &a.right) {
-        (Some(l), Some(r)) => FirstPair::Input(
-            StereoInput::Files {
-                left: l.clone(),
-                right: r.clone(),
-            },
-            a.camera.spec(),
-        ),
-        (Some(p), None) => FirstPair::Input(
-            StereoInput::Photo {
-                path: p.clone(),
-                layout: if a.over_under {
-                    Some(SbsLayout::OverUnder)
-                } else {
-                    a.sbs
-                },
-            },
+    let first = match &a.left {
+        Some(left) => FirstPair::Input(
+            input_of(left, a.right.as_ref(), a.sbs, a.over_under),
             a.camera.spec(),
         ),
         _ => {
