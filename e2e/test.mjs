@@ -312,6 +312,44 @@ step("a camera change re-measures the list", async () => {
   assert.equal(await bannerText(), null);
 });
 
+// Types a value into a camera-panel field and leaves it ('change'), then waits for the re-measure.
+async function setField(testid, value) {
+  const input = page.getByTestId(testid);
+  await input.fill(value);
+  await input.press("Tab");
+  await waitIdle();
+}
+
+step("a bad search range shows the API's error and keeps the list", async () => {
+  const n = await entries();
+  assert.ok(n > 0, "the list has measurements");
+  const kept = await hook(() => JSON.stringify(window.stereodist.exportJSON()));
+  // prefilled from the pair
+  assert.equal(Number(await page.getByTestId("cam-min-disp").inputValue()), pair0.min_disp_px);
+  assert.equal(Number(await page.getByTestId("cam-max-disp").inputValue()), pair0.max_disp_px);
+  // "to" first, so that no valid range is measured on the way to 10…0
+  await setField("cam-max-disp", "0");
+  await setField("cam-min-disp", "10");
+  const msg = await bannerText();
+  assert.ok(msg, "the banner shows an error");
+  const m = truth.markers[0];
+  const r = await api("api/pairs/0/measure", { method: "POST", headers: { "Content-Type": "application/json" },
+    body: JSON.stringify({ points: [{ x: m.x, y: m.y }], min_disp_px: 10, max_disp_px: 0 }) });
+  assert.equal(r.status, 422);
+  assert.equal(msg.trim(), (await r.json()).error, "the banner shows the API's own error");
+  figures.push(`search range 10 px … 0 px: banner says '${msg.trim()}'`);
+  assert.equal(await entries(), n, "the list stays");
+  assert.equal(await hook(() => JSON.stringify(window.stereodist.exportJSON())), kept, "the measurements stay as they were");
+  assert.equal(await page.getByTestId("cam-min-disp").inputValue(), "10", "the range typed stays shown");
+  // back to the pair's range: measuring works again
+  await page.getByTestId("camera-reset").click();
+  await waitIdle();
+  assert.equal(await bannerText(), null);
+  assert.equal(Number(await page.getByTestId("cam-min-disp").inputValue()), pair0.min_disp_px);
+  assert.equal(Number(await page.getByTestId("cam-max-disp").inputValue()), pair0.max_disp_px);
+  assert.equal(await hook(() => JSON.stringify(window.stereodist.exportJSON())), kept);
+});
+
 step("upload a pair and measure it", async () => {
   const dir = mkdtempSync(join(tmpdir(), "stereodist-e2e-"));
   const files = [];
@@ -386,7 +424,46 @@ step("upload one MPO stereo photograph", async (t) => {
   await clickImage(320, 240);
   await waitEntries(1);
   const st = await hook(() => window.stereodist.entries()[0].m.status);
-  figures.push(`MPO ${p.name}: pair ${p.id} ${p.width}×${p.height} px, a click at (320, 240) gives status ${st}: '${(await page.getByTestId("callout-status").textContent()).trim()}'`);
+  figures.push(`MPO ${p.name}: pair ${p.id} ${p.width}×${p.height} px, search ${p.min_disp_px}…${p.max_disp_px} px, a click at (320, 240) gives status ${st}: '${(await page.getByTestId("callout-status").textContent()).trim()}'`);
+  // the 3DS cameras converge: search −128…0 px (each change re-measures the list)
+  assert.equal(Number(await page.getByTestId("cam-min-disp").inputValue()), p.min_disp_px, "prefilled from the pair");
+  assert.equal(Number(await page.getByTestId("cam-max-disp").inputValue()), p.max_disp_px);
+  await setField("cam-min-disp", "-128");
+  await setField("cam-max-disp", "0");
+  assert.equal(await bannerText(), null);
+  const [req] = await Promise.all([
+    page.waitForRequest((q) => q.method() === "POST" && /\/measure$/.test(q.url())),
+    clickImage(320, 240),
+  ]);
+  const sent = req.postDataJSON();
+  assert.deepEqual([sent.min_disp_px, sent.max_disp_px], [-128, 0], "the range is sent with the measure request");
+  await waitEntries(2);
+  const m2 = await hook(() => window.stereodist.entries()[1].m);
+  const dispText = await page.getByTestId("callout-disparity").textContent();
+  const dm = dispText.match(/^disparity (-?\d+\.\d+) px/);
+  assert.ok(dm, `no disparity in '${dispText}'`);
+  const disp = Number(dm[1]);
+  figures.push(`MPO with search −128…0 px: a click at (320, 240) gives status ${m2.status}, '${dispText}', '${await page.getByTestId("callout-distance").textContent()}'`);
+  assert.notEqual(m2.status, "inconsistent");
+  assert.ok(disp >= -110 && disp <= -85, `disparity ${disp} px, want −110…−85 px`);
+  // the first point was re-measured with the new range too
+  assert.notEqual(await hook(() => window.stereodist.entries()[0].m.status), "inconsistent");
+  // again with the right picture aligned: the notes bar says what was found
+  await page.getByTestId("upload-baseline").fill("0.035");
+  await page.getByTestId("upload-hfov").fill("60");
+  await page.getByTestId("upload-align").check();
+  await page.getByTestId("file-input-2").setInputFiles([mpo]);
+  await page.waitForFunction((id) => (window.stereodist.pair().id !== id && window.stereodist.loaded()) ||
+    !document.getElementById("error-banner").hidden, p.id, { timeout: 120000 });
+  assert.equal(await bannerText(), null);
+  const pa = await hook(() => window.stereodist.pair());
+  await waitPair(pa.id);
+  const notes = page.getByTestId("notes");
+  assert.ok(await notes.isVisible(), "the notes bar is shown");
+  const nt = (await notes.textContent()).trim();
+  figures.push(`MPO uploaded with align: notes bar '${nt}'`);
+  assert.match(nt, /right picture aligned/);
+  await page.getByTestId("upload-align").uncheck();
   for (const id of ["upload-baseline", "upload-hfov"]) await page.getByTestId(id).fill("");
 });
 

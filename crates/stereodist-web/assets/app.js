@@ -21,6 +21,7 @@
     pairs: new Map(),         // id -> pair object, every pair opened in this session
     lists: new Map(),         // id -> entries (measurements of that pair)
     overrides: new Map(),     // id -> camera fields the user changed
+    ranges: new Map(),        // id -> {min_disp_px, max_disp_px}: the disparities searched, px
     imgL: null, imgR: null, loaded: false,
     view: { s: 1, ox: 0, oy: 0 }, fitScale: 1, userMoved: false,
     mode: "point", rulerA: null,
@@ -29,6 +30,7 @@
     depth: null, depthOn: false, depthOpacity: 0.6,
     busy: 0,
     generation: 0,            // bumped on every pair switch; stale answers are dropped
+    remeasures: 0,            // bumped on every re-measure; an older one's answers are dropped
   };
   const CLICK_SLOP_PX = 4;    // a press that moves less than this is a click, else a drag
 
@@ -347,8 +349,10 @@
     const o = S.pair && S.overrides.get(S.pair.id);
     return o && Object.keys(o).length ? { ...o } : undefined;
   }
+  // the search range of the pair shown, sent with every measure request
+  const currentRange = () => S.ranges.get(S.pair.id);
   function measureBody(points, between) {
-    const b = { points, between, curve: true };
+    const b = { points, between, curve: true, ...currentRange() };
     const cam = cameraOverride();
     if (cam) b.camera = cam;
     return b;
@@ -395,9 +399,10 @@
     }
   }
 
-  // A camera change re-measures the whole list with the new constants.
+  // A camera or search-range change re-measures the whole list with the new values.
   async function remeasureAll() {
-    const pair = S.pair, gen = S.generation;
+    const pair = S.pair, gen = S.generation, seq = ++S.remeasures;
+    const current = () => gen === S.generation && seq === S.remeasures;
     const list = currentList();
     const points = list.filter((e) => e.kind === "point");
     const rulers = list.filter((e) => e.kind === "ruler");
@@ -405,7 +410,7 @@
     if (points.length) {
       jobs.push(api("POST", `/api/pairs/${encodeURIComponent(pair.id)}/measure`,
         measureBody(points.map((e) => ({ x: e.m.x, y: e.m.y, label: e.label })), false), "re-measuring…").then((r) => {
-        if (gen !== S.generation) return;
+        if (!current()) return;
         points.forEach((e, i) => { e.m = r.measurements[i]; e.text = r.status_text && r.status_text[i]; e.curve = r.curves && r.curves[i]; });
         if (r.camera) fillCamera(r.camera);
       }));
@@ -413,7 +418,7 @@
     for (const e of rulers) {
       jobs.push(api("POST", `/api/pairs/${encodeURIComponent(pair.id)}/measure`,
         measureBody([{ x: e.a.x, y: e.a.y, label: `${e.label} a` }, { x: e.b.x, y: e.b.y, label: `${e.label} b` }], true), "re-measuring…").then((r) => {
-        if (gen !== S.generation) return;
+        if (!current()) return;
         e.a = r.measurements[0]; e.b = r.measurements[1];
         e.ta = r.status_text && r.status_text[0]; e.tb = r.status_text && r.status_text[1];
         e.between = r.between; e.curve = r.curves && r.curves[1];
@@ -422,8 +427,8 @@
     }
     const results = await Promise.allSettled(jobs);
     const bad = results.find((x) => x.status === "rejected");
-    if (bad) showError(bad.reason.message);
-    if (gen === S.generation) { renderList(); renderResult(); draw(); }
+    if (bad && seq === S.remeasures) showError(bad.reason.message);
+    if (current()) { renderList(); renderResult(); draw(); }
   }
 
   // ---------- the list ----------
@@ -662,8 +667,9 @@
   function markEdited() {
     const o = (S.pair && S.overrides.get(S.pair.id)) || {};
     for (const k of CAM_FIELDS) camInput(k).classList.toggle("edited", k in o);
-    const n = Object.keys(o).length;
-    $("camera-edited").textContent = n ? `changed here: ${Object.keys(o).join(", ")}` : "the pair's own values";
+    const changed = [...Object.keys(o), ...rangeChanged()];
+    for (const k of RANGE_FIELDS) camInput(k).classList.toggle("edited", changed.includes(k));
+    $("camera-edited").textContent = changed.length ? `changed here: ${changed.join(", ")}` : "the pair's own values";
   }
   for (const k of CAM_FIELDS) {
     camInput(k).addEventListener("change", () => {
@@ -690,10 +696,42 @@
   }
   $("camera-reset").addEventListener("click", () => {
     if (!S.pair) return;
+    clearError();
     S.overrides.set(S.pair.id, {});
+    S.ranges.set(S.pair.id, pairRange(S.pair));
+    fillRange();
     fillCamera(S.pair.camera);
     remeasureAll();
   });
+
+  // ---------- the disparity search range (whole pixels; the server checks min < max) ----------
+  const RANGE_FIELDS = ["min_disp_px", "max_disp_px"];
+  const pairRange = (p) => ({ min_disp_px: p.min_disp_px, max_disp_px: p.max_disp_px });
+  const rangeChanged = () => (S.pair && S.ranges.has(S.pair.id)
+    ? RANGE_FIELDS.filter((k) => currentRange()[k] !== S.pair[k]) : []);
+  function fillRange() {
+    const r = currentRange();
+    for (const k of RANGE_FIELDS) camInput(k).value = r[k] == null ? "" : String(r[k]);
+    markEdited();
+  }
+  for (const k of RANGE_FIELDS) {
+    camInput(k).addEventListener("change", () => {
+      if (!S.pair) return;
+      const el = camInput(k);
+      const v = Number(el.value);
+      const r = currentRange();
+      if (el.value.trim() === "" || !Number.isInteger(v)) {
+        showError(`disparity search: ${k} must be a whole number of px (got '${el.value}')`);
+        el.value = String(r[k]);
+        return;
+      }
+      clearError();
+      // a range the server refuses (min ≥ max, beyond the picture) stays shown with its error
+      r[k] = v;
+      markEdited();
+      remeasureAll();
+    });
+  }
 
   // ---------- opening pairs ----------
   function loadImage(url, what) {
@@ -725,6 +763,8 @@
     const notes = pair.notes || [];
     $("notes").hidden = !notes.length;
     $("notes").textContent = notes.join(" · ");
+    if (!S.ranges.has(pair.id)) S.ranges.set(pair.id, pairRange(pair));
+    fillRange();
     fillCamera(pair.camera);
     const ov = S.overrides.get(pair.id);
     for (const k of Object.keys(ov)) camInput(k).value = show(ov[k]);
@@ -772,6 +812,8 @@
     const [a, b] = files;
     return score(a.name) > score(b.name) ? [b, a] : [a, b];
   }
+  // text fields of the "open another pair" form, sent under these names (blank: not sent)
+  const UPLOAD_FIELDS = ["baseline_m", "hfov_deg", "focal_px", "convergence_deg"];
   async function openFiles(fileList) {
     const files = Array.from(fileList || []);
     if (!files.length) return;
@@ -790,18 +832,19 @@
       return;
     }
     // the camera constants for the new pair, where given (blank: from the files)
-    for (const k of ["baseline_m", "hfov_deg", "focal_px"]) {
+    for (const k of UPLOAD_FIELDS) {
       const el = $(`up-${k}`);
       el.classList.remove("attention");
       if (el.value.trim() !== "") fd.append(k, el.value.trim());
     }
+    if ($("up-align").checked) fd.append("align", "true");
     try {
       const pair = await api("POST", "/api/pairs", fd, "uploading…");
       await openPair(pair);
     } catch (err) {
       showError(err.message);
       // point at the field the server asks for
-      for (const k of ["baseline_m", "hfov_deg", "focal_px"]) {
+      for (const k of UPLOAD_FIELDS) {
         if (err.message.includes(k)) $(`up-${k}`).classList.add("attention");
       }
     }
