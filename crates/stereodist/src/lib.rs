@@ -24,9 +24,14 @@
 //! assert!((z - 60.0).abs() < 0.6, "{z} m ± {:?}", m.uncertainty_m);
 //! ```
 //!
-//! Real pictures: [`load_pair`] decodes them, [`RigSpec::build`] assembles the camera
-//! constants from flags, a calibration file or EXIF, [`measure_point`] measures, and
-//! [`between`] gives the size of an object from two measured points.
+//! Real pictures: [`prepare`] reads any kind of pair ([`StereoInput`]: two files, an
+//! MPO, a side-by-side picture, or the same in memory), assembles the camera constants
+//! from flags, a calibration file or EXIF ([`RigSpec`]), and rectifies where the
+//! cameras are not parallel (a calibration with rotation or lens distortion, a toe-in
+//! angle); [`PreparedPair::align`] corrects hand-held pairs ([`estimate_alignment`]);
+//! [`PreparedPair::measure`] measures and reports in the pictures as given; [`between`]
+//! gives the size of an object from two measured points. The pieces are public too:
+//! [`load_pair`], [`RigSpec::build`], [`measure_point`], [`stereo_rectify`].
 //!
 //! The whole scene: [`compute_disparity`] (semi-global matching or block matching,
 //! left-right checked, holes left invalid unless asked), [`write_depth_outputs`] for

@@ -72,7 +72,9 @@ struct Rectified {
     right: GrayImage,
 }
 
-/// A pair ready to measure. See the [module docs](self).
+/// A pair ready to measure, made by [`prepare`]: the pictures as given, the pictures
+/// matching happens in (rectified and aligned where needed) and the rig of those, so
+/// that every point is measured in the corrected pair and reported in the original.
 pub struct PreparedPair {
     name: String,
     left: GrayImage,
