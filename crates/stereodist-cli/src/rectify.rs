@@ -8,9 +8,9 @@ use clap::Args;
 use std::fmt::Write as _;
 use std::path::PathBuf;
 use stereodist::{
-    load_calibration, load_pair, needs_rectification, rectification_of, remap, write_atomic,
-    DistortionModel, GrayImage, Keys, Length, Rectification, RectifyMap, StereoCalibration,
-    TranslationUnit, IDENTITY,
+    decode_rgb, load_calibration, load_pair, needs_rectification, rectification_of, remap,
+    write_atomic, DistortionModel, GrayImage, Keys, Length, Rectification, RectifyMap,
+    StereoCalibration, TranslationUnit, IDENTITY,
 };
 
 #[derive(Args, Debug)]
@@ -19,8 +19,8 @@ pub struct RectifyArgs {
     pub left: PathBuf,
     /// Right picture (PNG or JPEG), same size as the left.
     pub right: PathBuf,
-    /// Stereo calibration: OpenCV YAML/XML (stereoCalibrate), KITTI calib_cam_to_cam.txt
-    /// or a stereodist rig file.
+    /// Stereo calibration: OpenCV YAML/XML (stereoCalibrate), KITTI calib_cam_to_cam.txt,
+    /// a stereodist rig file, or a ROS camera_info pair as LEFT.yaml,RIGHT.yaml.
     #[arg(long, value_name = "FILE")]
     pub calib: Option<PathBuf>,
     /// Length of the calibration's translation unit when it is not metres, e.g. the
@@ -28,7 +28,8 @@ pub struct RectifyArgs {
     /// the --rig-out file depend on it; the pictures do not.
     #[arg(long, value_name = "LENGTH")]
     pub unit: Option<Length>,
-    /// Folder for left.png and right.png (created if missing).
+    /// Folder for left.png and right.png (created if missing); colour when both
+    /// pictures are colour, else 8-bit grey.
     #[arg(short = 'o', long = "out", value_name = "DIR")]
     pub out: PathBuf,
     /// Also write the rectified pair's rig (stereodist TOML: the pinhole cameras of the
@@ -78,8 +79,24 @@ pub fn run(a: RectifyArgs) -> Result<()> {
     let left = remap(&pair.left, &maps.left);
     let right = remap(&pair.right, &maps.right);
     let (left_path, right_path) = (a.out.join("left.png"), a.out.join("right.png"));
-    left.save_png(&left_path)?;
-    right.save_png(&right_path)?;
+    // Colour pictures stay colour; grey ones (or a colour and a grey one) are written grey.
+    let colour = match (
+        decode_rgb(&pair.left_bytes, &a.left)?,
+        decode_rgb(&pair.right_bytes, &a.right)?,
+    ) {
+        (Some(l), Some(r)) => Some((l, r)),
+        _ => None,
+    };
+    match &colour {
+        Some((l, r)) => {
+            l.remap(&maps.left).save_png(&left_path)?;
+            r.remap(&maps.right).save_png(&right_path)?;
+        }
+        None => {
+            left.save_png(&left_path)?;
+            right.save_png(&right_path)?;
+        }
+    }
     if let Some(path) = &a.rig_out {
         write_atomic(
             path,

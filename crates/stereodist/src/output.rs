@@ -218,6 +218,47 @@ pub struct RgbPicture {
     pub data: Vec<u8>,
 }
 
+impl RgbPicture {
+    /// One channel (0 red, 1 green, 2 blue) as a grey picture.
+    fn channel(&self, c: usize) -> GrayImage {
+        GrayImage::from_fn(self.width, self.height, |x, y| {
+            self.data[3 * (y * self.width + x) + c] as f32
+        })
+    }
+
+    /// Resamples the picture through a rectification map, each channel as
+    /// [`crate::remap`] does the grey picture (bilinear, black outside).
+    pub fn remap(&self, map: &crate::rectify::RectifyMap) -> RgbPicture {
+        let planes: Vec<GrayImage> = (0..3)
+            .map(|c| crate::rectify::remap(&self.channel(c), map))
+            .collect();
+        let mut data = Vec::with_capacity(3 * map.width * map.height);
+        for i in 0..map.width * map.height {
+            for p in &planes {
+                data.push(p.as_slice()[i].round().clamp(0.0, 255.0) as u8);
+            }
+        }
+        RgbPicture {
+            width: map.width,
+            height: map.height,
+            data,
+        }
+    }
+
+    /// Writes the picture as an 8-bit RGB PNG, through a temporary file.
+    pub fn save_png(&self, path: &Path) -> Result<()> {
+        let img =
+            ::image::RgbImage::from_raw(self.width as u32, self.height as u32, self.data.clone())
+                .ok_or_else(|| {
+                Error::invalid(path.display().to_string(), "picture size and data disagree")
+            })?;
+        write_atomic(
+            path,
+            &encode_png(::image::DynamicImage::ImageRgb8(img), path)?,
+        )
+    }
+}
+
 impl std::fmt::Debug for RgbPicture {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         write!(f, "RgbPicture({}x{})", self.width, self.height)

@@ -190,3 +190,59 @@ fn rectify_refuses_bad_input_with_one_line_naming_it() {
     );
     assert!(!out.join("left.png").exists());
 }
+
+/// Colour pictures are rectified in colour: the two frames of a 640×480 MPO, written
+/// out as JPEG files, with the chessboard calibration (same size, another camera —
+/// only the colours and the geometry of the warp are checked here).
+#[test]
+fn rectify_keeps_colour_pictures_in_colour() {
+    let Some(data) = shared_data() else { return };
+    let mpo = data.join("mpo/frozenpond.mpo");
+    let bytes = std::fs::read(&mpo).unwrap();
+    let photo = stereodist::parse_mpo(&bytes, &mpo).unwrap();
+    let dir = TempDir::new("rectify-colour");
+    let (l, r) = (dir.path("l.jpg"), dir.path("r.jpg"));
+    std::fs::write(&l, &bytes[photo.left.clone()]).unwrap();
+    std::fs::write(&r, &bytes[photo.right.clone()]).unwrap();
+    let out = dir.path("out");
+    ok(&[
+        "rectify",
+        path_str(&l),
+        path_str(&r),
+        "--calib",
+        path_str(&calib_fixture("opencv_stereo.yml")),
+        "-o",
+        path_str(&out),
+    ]);
+    let mut calib = stereodist::load_stereo_calib(&calib_fixture("opencv_stereo.yml")).unwrap();
+    // The warp does not depend on the translation's unit.
+    calib.unit = stereodist::TranslationUnit::Metres;
+    let maps = stereodist::rectification_of(&calib, 640, 480)
+        .unwrap()
+        .maps();
+    for (name, source, map) in [("left.png", &l, &maps.left), ("right.png", &r, &maps.right)] {
+        let img = image::open(out.join(name)).unwrap();
+        assert_eq!(img.color(), image::ColorType::Rgb8, "{name}");
+        assert_eq!((img.width(), img.height()), (640, 480));
+        // The grey of the colour output is the grey picture's warp, to rounding: the
+        // same warp, channel by channel.
+        let grey_of_colour = stereodist::to_gray(&img);
+        let warped = stereodist::remap(&load_gray(source).unwrap(), map);
+        let diff = grey_of_colour
+            .as_slice()
+            .iter()
+            .zip(warped.as_slice())
+            .map(|(a, b)| (a - b).abs() as f64)
+            .sum::<f64>()
+            / (640.0 * 480.0);
+        assert!(diff < 1.0, "{name}: mean grey difference {diff:.3}");
+        let rgb = img.to_rgb8();
+        let lit = rgb.pixels().filter(|p| p.0.iter().any(|&c| c > 0)).count();
+        assert!(lit > 640 * 480 / 2, "{name}: only {lit} pixels have colour");
+        let coloured = rgb
+            .pixels()
+            .filter(|p| p.0[0].abs_diff(p.0[1]) > 8 || p.0[1].abs_diff(p.0[2]) > 8)
+            .count();
+        assert!(coloured > 1000, "{name}: {coloured} coloured pixels");
+    }
+}
