@@ -246,6 +246,19 @@ step("a click on each marker shows its distance within 1 % of the truth", async 
 
 step("the ruler gives the size of a marker board within 3 %", async () => {
   await page.getByTestId("mode-ruler").click();
+  {
+    // Escape drops a first end: the next two clicks are a new ruler, not one ending there.
+    const m = truth.markers[0];
+    await resetView();
+    const n = await entries();
+    await clickImage(m.x - 100, m.y);
+    assert.match(await page.getByTestId("mode-hint").textContent(), /first end/);
+    await page.keyboard.press("Escape");
+    assert.match(await page.getByTestId("mode-hint").textContent(), /click the two ends/);
+    await clickImage(m.x - 0.35 * m.width_px, m.y);
+    assert.equal(await entries(), n, "one click after Escape must not finish a ruler");
+    await page.keyboard.press("Escape");
+  }
   for (const m of truth.markers.slice(0, 2)) {
     await resetView();
     await zoomAbout(m.x, m.y, 1.2);

@@ -334,7 +334,7 @@
       setHint("that click was outside the picture"); return;
     }
     if (S.mode === "point") measurePoint(q);
-    else if (!S.rulerA) { S.rulerA = q; setHint(`first end at (${q.x}, ${q.y}) px — click the second end`); draw(); }
+    else if (!S.rulerA) { S.rulerA = q; setHint(`first end at (${q.x}, ${q.y}) px — click the second end (Esc: start again)`); draw(); }
     else { const a = S.rulerA; S.rulerA = null; measureRuler(a, q); }
   }
   function setHint(t) { $("mode-hint").textContent = t; }
@@ -966,6 +966,10 @@
     defaultHint();
     draw();
   }
+  // Escape drops a ruler's first end (and nothing else: it is not a shortcut for anything).
+  document.addEventListener("keydown", (ev) => {
+    if (ev.key === "Escape" && S.rulerA) { S.rulerA = null; defaultHint(); draw(); }
+  });
   $("mode-point").addEventListener("click", () => setMode("point"));
   $("mode-ruler").addEventListener("click", () => setMode("ruler"));
   $("reset-view").addEventListener("click", fitView);
