@@ -242,7 +242,7 @@ fn strip_costs(
     let span = n + w - 1;
     out.clear();
     out.resize(n, 0.0);
-    let total: f32 = weights.map_or((w * w) as f32, |ws| ws.iter().sum());
+    let total = || -> f32 { weights.map_or((w * w) as f32, |ws| ws.iter().sum()) };
     let wt = |r: usize, c: usize| weights.map_or(1.0, |ws| ws[r * w + c]);
     match cost {
         Cost::Sad | Cost::Ssd => {
@@ -264,6 +264,7 @@ fn strip_costs(
                     }
                 }
             }
+            let total = total();
             for o in out.iter_mut() {
                 *o /= total;
             }
@@ -282,9 +283,53 @@ fn strip_costs(
                     }
                 }
             }
+            let total = total();
             for o in out.iter_mut() {
                 *o /= total;
             }
+        }
+    }
+}
+
+/// The left window of a (weighted) ZNCC search, made ready once for any number of
+/// strips: its weights, their sum, its weighted mean, and the window relative to that
+/// mean with its weighted sum of squares.
+struct ZnccWindow {
+    h: usize,
+    ws: Vec<f32>,
+    total: f64,
+    mean: f64,
+    norm_a: f64,
+    patch: Vec<f32>,
+}
+
+impl ZnccWindow {
+    fn new(a: &GrayImage, xa: usize, ya: usize, h: usize, weights: Option<&[f32]>) -> Self {
+        let w = 2 * h + 1;
+        let ws: Vec<f32> = weights.map_or_else(|| vec![1.0f32; w * w], <[f32]>::to_vec);
+        let total: f64 = ws.iter().map(|&v| v as f64).sum();
+        let mut patch = Vec::with_capacity(w * w);
+        for r in 0..w {
+            patch.extend_from_slice(&a.row(ya + r - h)[xa - h..xa + h + 1]);
+        }
+        let mean = patch
+            .iter()
+            .zip(&ws)
+            .map(|(&v, &k)| (v * k) as f64)
+            .sum::<f64>()
+            / total;
+        let mut norm_a = 0.0f64;
+        for (v, &k) in patch.iter_mut().zip(&ws) {
+            *v -= mean as f32;
+            norm_a += (k * *v * *v) as f64;
+        }
+        ZnccWindow {
+            h,
+            ws,
+            total,
+            mean,
+            norm_a,
+            patch,
         }
     }
 }
@@ -294,7 +339,6 @@ fn strip_costs(
 /// `b` is taken relative to the mean of `a`: ZNCC ignores a constant offset, and the
 /// smaller magnitudes keep the `f32` sums of squares from cancelling.
 #[allow(clippy::too_many_arguments)]
-#[multiversion::multiversion(targets("x86_64+avx2+fma", "x86_64+sse4.2"))]
 fn zncc_costs(
     a: &GrayImage,
     xa: usize,
@@ -307,35 +351,19 @@ fn zncc_costs(
     weights: Option<&[f32]>,
     out: &mut [f32],
 ) {
+    zncc_strip(&ZnccWindow::new(a, xa, ya, h, weights), b, yb, xb0, n, out);
+}
+
+/// [`zncc_costs`] for a window made ready beforehand.
+#[multiversion::multiversion(targets("x86_64+avx2+fma", "x86_64+sse4.2"))]
+fn zncc_strip(win: &ZnccWindow, b: &GrayImage, yb: usize, xb0: usize, n: usize, out: &mut [f32]) {
+    let h = win.h;
     let w = 2 * h + 1;
     let span = n + w - 1;
-    let ones;
-    let ws: &[f32] = match weights {
-        Some(ws) => ws,
-        None => {
-            ones = vec![1.0f32; w * w];
-            &ones
-        }
-    };
-    let total: f64 = ws.iter().map(|&v| v as f64).sum();
-    let mut patch = Vec::with_capacity(w * w);
-    for r in 0..w {
-        patch.extend_from_slice(&a.row(ya + r - h)[xa - h..xa + h + 1]);
-    }
-    let mean = patch
-        .iter()
-        .zip(ws)
-        .map(|(&v, &k)| (v * k) as f64)
-        .sum::<f64>()
-        / total;
-    let mut norm_a = 0.0f64;
-    for (v, &k) in patch.iter_mut().zip(ws) {
-        *v -= mean as f32;
-        norm_a += (k * *v * *v) as f64;
-    }
-    // The strip, relative to the patch mean, padded so that every block of LANES
-    // candidates can be read as a whole.
-    let stride = span + LANES;
+    let (total, mean, norm_a) = (win.total, win.mean, win.norm_a);
+    // The strip, relative to the patch mean, padded so that every block of candidates
+    // (up to 32) can be read as a whole.
+    let stride = span + 32;
     let mut strip = vec![0.0f32; w * stride];
     for r in 0..w {
         let src = &b.row(yb + r - h)[xb0 - h..xb0 - h + span];
@@ -349,8 +377,8 @@ fn zncc_costs(
         strip: &strip,
         stride,
         w,
-        ws,
-        patch: &patch,
+        ws: &win.ws,
+        patch: &win.patch,
     };
     acc.run(out, &mut sb, &mut sbb);
     for i in 0..n {
@@ -417,52 +445,80 @@ impl Accumulate<'_> {
         }
     }
 
-    /// The same sums with 2 × 8 candidates in six AVX registers: the compiler left to
-    /// itself spills the accumulators to the stack, which costs several times more.
+    /// The same sums with the candidates in blocks of `V` × 8 lanes, three sums of `V`
+    /// AVX registers each: the compiler left to itself spills the accumulators to the
+    /// stack, which costs several times more. Wide blocks keep enough independent
+    /// accumulators in flight to hide the FMA latency; narrow ones serve the short
+    /// searches. Every lane sums in the same order whatever the block, so the sums do
+    /// not depend on the blocking.
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2,fma")]
     unsafe fn run_avx2(&self, out: &mut [f32], sb: &mut [f32], sbb: &mut [f32]) {
+        let n = out.len();
+        let ka: Vec<f32> = self
+            .ws
+            .iter()
+            .zip(self.patch)
+            .map(|(&k, &a)| k * a)
+            .collect();
+        let mut k0 = 0;
+        while k0 < n {
+            let left = n - k0;
+            k0 += if left > 16 {
+                self.block_avx2::<4>(k0, &ka, out, sb, sbb)
+            } else if left > 8 {
+                self.block_avx2::<2>(k0, &ka, out, sb, sbb)
+            } else {
+                self.block_avx2::<1>(k0, &ka, out, sb, sbb)
+            };
+        }
+    }
+
+    /// Candidates `k0..k0 + 8·V` (those below `n`); returns how many it covered.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,fma")]
+    #[inline]
+    unsafe fn block_avx2<const V: usize>(
+        &self,
+        k0: usize,
+        ka: &[f32],
+        out: &mut [f32],
+        sb: &mut [f32],
+        sbb: &mut [f32],
+    ) -> usize {
         use std::arch::x86_64::*;
         let (n, w, stride) = (out.len(), self.w, self.stride);
-        for k0 in (0..n).step_by(LANES) {
-            let mut a0 = _mm256_setzero_ps();
-            let mut a1 = _mm256_setzero_ps();
-            let mut p0 = _mm256_setzero_ps();
-            let mut p1 = _mm256_setzero_ps();
-            let mut q0 = _mm256_setzero_ps();
-            let mut q1 = _mm256_setzero_ps();
-            for r in 0..w {
-                let row = &self.strip[r * stride..(r + 1) * stride];
-                // In bounds: the strip is padded by LANES past every block start.
-                assert!(k0 + w - 1 + LANES <= row.len());
-                for c in 0..w {
-                    let base = k0 + c;
-                    let k = _mm256_set1_ps(self.ws[r * w + c]);
-                    let ka = _mm256_set1_ps(self.ws[r * w + c] * self.patch[r * w + c]);
-                    let b0 = _mm256_loadu_ps(row.as_ptr().add(base));
-                    let b1 = _mm256_loadu_ps(row.as_ptr().add(base + 8));
-                    let kb0 = _mm256_mul_ps(k, b0);
-                    let kb1 = _mm256_mul_ps(k, b1);
-                    a0 = _mm256_fmadd_ps(ka, b0, a0);
-                    a1 = _mm256_fmadd_ps(ka, b1, a1);
-                    p0 = _mm256_add_ps(p0, kb0);
-                    p1 = _mm256_add_ps(p1, kb1);
-                    q0 = _mm256_fmadd_ps(kb0, b0, q0);
-                    q1 = _mm256_fmadd_ps(kb1, b1, q1);
+        let mut a = [_mm256_setzero_ps(); V];
+        let mut p = [_mm256_setzero_ps(); V];
+        let mut q = [_mm256_setzero_ps(); V];
+        assert!(ka.len() == w * w && self.ws.len() == w * w);
+        for r in 0..w {
+            let row = &self.strip[r * stride..(r + 1) * stride];
+            // In bounds: the strip is padded by 32 past every start below n.
+            assert!(k0 + w - 1 + 8 * V <= row.len());
+            let (kr, kar) = (&self.ws[r * w..(r + 1) * w], &ka[r * w..(r + 1) * w]);
+            for c in 0..w {
+                let base = row.as_ptr().add(k0 + c);
+                let k = _mm256_set1_ps(*kr.get_unchecked(c));
+                let kav = _mm256_set1_ps(*kar.get_unchecked(c));
+                for j in 0..V {
+                    let bv = _mm256_loadu_ps(base.add(8 * j));
+                    let kb = _mm256_mul_ps(k, bv);
+                    a[j] = _mm256_fmadd_ps(kav, bv, a[j]);
+                    p[j] = _mm256_add_ps(p[j], kb);
+                    q[j] = _mm256_fmadd_ps(kb, bv, q[j]);
                 }
             }
-            let mut buf = [0.0f32; LANES];
-            let m = LANES.min(n - k0);
-            for (src, dst) in [
-                ((a0, a1), &mut *out),
-                ((p0, p1), &mut *sb),
-                ((q0, q1), &mut *sbb),
-            ] {
-                _mm256_storeu_ps(buf.as_mut_ptr(), src.0);
-                _mm256_storeu_ps(buf.as_mut_ptr().add(8), src.1);
-                dst[k0..k0 + m].copy_from_slice(&buf[..m]);
-            }
         }
+        let mut buf = [0.0f32; 32];
+        let m = (8 * V).min(n - k0);
+        for (src, dst) in [(&a, &mut *out), (&p, &mut *sb), (&q, &mut *sbb)] {
+            for (j, &v) in src.iter().enumerate() {
+                _mm256_storeu_ps(buf.as_mut_ptr().add(8 * j), v);
+            }
+            dst[k0..k0 + m].copy_from_slice(&buf[..m]);
+        }
+        8 * V
     }
 }
 
@@ -835,6 +891,8 @@ struct Probe<'a> {
     h: usize,
     cost: Cost,
     weights: Vec<f32>,
+    /// The left window made ready for ZNCC, shared by every row searched.
+    zncc: Option<ZnccWindow>,
 }
 
 impl Probe<'_> {
@@ -845,19 +903,24 @@ impl Probe<'_> {
         let xb0 = (self.x as i32 - d_hi) as usize;
         let yb = (self.y as i32 + dy) as usize;
         let mut costs = Vec::new();
-        strip_costs(
-            self.cost,
-            self.left,
-            self.x,
-            self.y,
-            self.right,
-            yb,
-            xb0,
-            n,
-            self.h,
-            Some(&self.weights),
-            &mut costs,
-        );
+        if let Some(win) = &self.zncc {
+            costs.resize(n, 0.0);
+            zncc_strip(win, self.right, yb, xb0, n, &mut costs);
+        } else {
+            strip_costs(
+                self.cost,
+                self.left,
+                self.x,
+                self.y,
+                self.right,
+                yb,
+                xb0,
+                n,
+                self.h,
+                Some(&self.weights),
+                &mut costs,
+            );
+        }
         costs.reverse();
         let best = argmin(&costs);
         RowSearch {
@@ -949,6 +1012,7 @@ fn match_window(
         .filter(|&dy| yi + dy - hi >= 0 && yi + dy + hi < height)
         .collect();
 
+    let weights = support_weights(left, x, y, h);
     let probe = Probe {
         left,
         right,
@@ -956,7 +1020,8 @@ fn match_window(
         y,
         h,
         cost: opts.cost,
-        weights: support_weights(left, x, y, h),
+        zncc: (opts.cost == Cost::Zncc).then(|| ZnccWindow::new(left, x, y, h, Some(&weights))),
+        weights,
     };
     let texture_std = window_std(left, x, y, h, &probe.weights);
     let mut rs = probe.row(0, d_lo, d_hi);
@@ -1104,19 +1169,39 @@ struct ShiftFit {
 }
 
 /// Keys' cubic convolution (a = −0.5) at fractional `x` of a row: value and derivative.
-#[inline]
+/// [`fit_shift`] applies the same taps to whole rows at once; this checks them.
+#[cfg(test)]
 fn cubic(row: &[f32], x: f64) -> (f64, f64) {
     let i = x.floor() as isize;
-    let t = x - i as f64;
+    let (cv, cd) = cubic_taps(x - i as f64);
     let n = row.len() as isize;
-    let p = |k: isize| row[(i + k).clamp(0, n - 1) as usize] as f64;
-    let (p0, p1, p2, p3) = (p(-1), p(0), p(1), p(2));
-    let a = -0.5 * p0 + 1.5 * p1 - 1.5 * p2 + 0.5 * p3;
-    let b = p0 - 2.5 * p1 + 2.0 * p2 - 0.5 * p3;
-    let c = -0.5 * p0 + 0.5 * p2;
+    let (mut v, mut dv) = (0.0, 0.0);
+    for k in 0..4 {
+        let p = row[(i + k as isize - 1).clamp(0, n - 1) as usize] as f64;
+        v += cv[k] * p;
+        dv += cd[k] * p;
+    }
+    (v, dv)
+}
+
+/// The weights of Keys' cubic on the samples at `i − 1 ..= i + 2` for a point the
+/// fraction `t` past sample `i`: for the value, and for the derivative.
+#[inline]
+fn cubic_taps(t: f64) -> ([f64; 4], [f64; 4]) {
+    let (t2, t3) = (t * t, t * t * t);
     (
-        (((a * t) + b) * t + c) * t + p1,
-        (3.0 * a * t + 2.0 * b) * t + c,
+        [
+            -0.5 * t3 + t2 - 0.5 * t,
+            1.5 * t3 - 2.5 * t2 + 1.0,
+            -1.5 * t3 + 2.0 * t2 + 0.5 * t,
+            0.5 * t3 - 0.5 * t2,
+        ],
+        [
+            -1.5 * t2 + 2.0 * t - 0.5,
+            4.5 * t2 - 5.0 * t,
+            -4.5 * t2 + 4.0 * t + 0.5,
+            1.5 * t2 - t,
+        ],
     )
 }
 
@@ -1142,6 +1227,20 @@ fn fit_shift(
     let width = right.width() as f64;
     let mut theta = [d0, 1.0, 0.0];
     let total: f64 = weights.iter().map(|&k| k as f64).sum();
+    // The left window's weighted moments do not change between iterations.
+    let (mut sl, mut sl2) = (0.0f64, 0.0f64);
+    for v in 0..w {
+        let lrow = &left.row(y + v - h)[x - h..=x + h];
+        for (u, &l) in lrow.iter().enumerate() {
+            let k = weights[v * w + u] as f64;
+            let l = l as f64;
+            sl += k * l;
+            sl2 += k * l * l;
+        }
+    }
+    let sst = (sl2 - sl * sl / total).max(1e-9);
+    let mut rv = vec![0.0f64; w];
+    let mut rd = vec![0.0f64; w];
     let mut last = None;
     for _ in 0..6 {
         let [d, g, o] = theta;
@@ -1149,28 +1248,44 @@ fn fit_shift(
         if xs - hi < 1.0 || xs + hi > width - 3.0 {
             return None;
         }
+        let start = xs - hi;
+        let i0 = start.floor();
+        let t = start - i0;
+        let i0 = i0 as usize;
+        let (cv, cd) = cubic_taps(t);
         let mut jtj = [[0.0f64; P]; P];
         let mut jtr = [0.0f64; P];
-        let (mut sse, mut sl, mut sl2) = (0.0, 0.0, 0.0);
+        let mut sse = 0.0;
         for v in 0..w {
-            let lrow = left.row(y + v - h);
-            let rrow = right.row(yr + v - h);
+            let lrow = &left.row(y + v - h)[x - h..=x + h];
+            // Every sample of the window lies the same fraction `t` past a whole pixel,
+            // so the four taps of the cubic (for the value and for the derivative) are
+            // shared; the test above keeps every tap inside the row.
+            let rrow = &right.row(yr + v - h)[i0 - 1..i0 + w + 2];
+            for (u, p) in rrow.windows(4).enumerate().take(w) {
+                let (p0, p1, p2, p3) = (p[0] as f64, p[1] as f64, p[2] as f64, p[3] as f64);
+                rv[u] = cv[0] * p0 + cv[1] * p1 + cv[2] * p2 + cv[3] * p3;
+                rd[u] = cd[0] * p0 + cd[1] * p1 + cd[2] * p2 + cd[3] * p3;
+            }
+            let ks = &weights[v * w..(v + 1) * w];
             for u in 0..w {
-                let k = weights[v * w + u] as f64;
-                let l = lrow[x + u - h] as f64;
-                let (rv, rd) = cubic(rrow, xs + u as f64 - hi);
+                let k = ks[u] as f64;
+                let l = lrow[u] as f64;
+                let (rv, rd) = (rv[u], rd[u]);
                 let res = l - (g * rv + o);
                 // ∂(g·R(x − d) + o)/∂(d, g, o)
-                let j = [-g * rd, rv, 1.0];
-                for a in 0..P {
-                    jtr[a] += k * j[a] * res;
-                    for b in a..P {
-                        jtj[a][b] += k * j[a] * j[b];
-                    }
-                }
+                let j0 = -g * rd;
+                let (kj0, krv) = (k * j0, k * rv);
+                jtr[0] += kj0 * res;
+                jtr[1] += krv * res;
+                jtr[2] += k * res;
+                jtj[0][0] += kj0 * j0;
+                jtj[0][1] += kj0 * rv;
+                jtj[0][2] += kj0;
+                jtj[1][1] += krv * rv;
+                jtj[1][2] += krv;
+                jtj[2][2] += k;
                 sse += k * res * res;
-                sl += k * l;
-                sl2 += k * l * l;
             }
         }
         for a in 0..P {
@@ -1178,7 +1293,6 @@ fn fit_shift(
                 jtj[a][b] = jtj[b][a];
             }
         }
-        let sst = (sl2 - sl * sl / total).max(1e-9);
         let step = solve(jtj, jtr)?;
         let mut e0 = [0.0; P];
         e0[0] = 1.0;
