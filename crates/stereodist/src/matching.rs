@@ -307,17 +307,17 @@ impl ZnccWindow {
     fn new(a: &GrayImage, xa: usize, ya: usize, h: usize, weights: Option<&[f32]>) -> Self {
         let w = 2 * h + 1;
         let ws: Vec<f32> = weights.map_or_else(|| vec![1.0f32; w * w], <[f32]>::to_vec);
-        let total: f64 = ws.iter().map(|&v| v as f64).sum();
         let mut patch = Vec::with_capacity(w * w);
         for r in 0..w {
             patch.extend_from_slice(&a.row(ya + r - h)[xa - h..xa + h + 1]);
         }
-        let mean = patch
-            .iter()
-            .zip(&ws)
-            .map(|(&v, &k)| (v * k) as f64)
-            .sum::<f64>()
-            / total;
+        // Both sums in one pass, each in the same order as alone.
+        let (mut total, mut sum) = (0.0f64, 0.0f64);
+        for (&v, &k) in patch.iter().zip(&ws) {
+            total += k as f64;
+            sum += (v * k) as f64;
+        }
+        let mean = sum / total;
         let mut norm_a = 0.0f64;
         for (v, &k) in patch.iter_mut().zip(&ws) {
             *v -= mean as f32;
@@ -360,7 +360,7 @@ fn zncc_strip(win: &ZnccWindow, b: &GrayImage, yb: usize, xb0: usize, n: usize, 
     let h = win.h;
     let w = 2 * h + 1;
     let span = n + w - 1;
-    let (total, mean, norm_a) = (win.total, win.mean, win.norm_a);
+    let mean = win.mean;
     // The strip, relative to the patch mean, padded so that every block of candidates
     // (up to 32) can be read as a whole.
     let stride = span + 32;
@@ -381,7 +381,13 @@ fn zncc_strip(win: &ZnccWindow, b: &GrayImage, yb: usize, xb0: usize, n: usize, 
         patch: &win.patch,
     };
     acc.run(out, &mut sb, &mut sbb);
-    for i in 0..n {
+    zncc_finish(win, &sb, &sbb, out);
+}
+
+/// `1 − ρ` from the sums: `out` holds `Σ w·a'·b` on entry.
+fn zncc_finish(win: &ZnccWindow, sb: &[f32], sbb: &[f32], out: &mut [f32]) {
+    let (total, norm_a) = (win.total, win.norm_a);
+    for i in 0..out.len() {
         let (s, s2) = (sb[i] as f64, sbb[i] as f64);
         let var_b = (s2 - s * s / total).max(0.0);
         let denom = (norm_a * var_b).sqrt();
@@ -488,31 +494,13 @@ impl Accumulate<'_> {
     ) -> usize {
         use std::arch::x86_64::*;
         let (n, w, stride) = (out.len(), self.w, self.stride);
-        let mut a = [_mm256_setzero_ps(); V];
-        let mut p = [_mm256_setzero_ps(); V];
-        let mut q = [_mm256_setzero_ps(); V];
-        assert!(ka.len() == w * w && self.ws.len() == w * w);
-        for r in 0..w {
-            let row = &self.strip[r * stride..(r + 1) * stride];
-            // In bounds: the strip is padded by 32 past every start below n.
-            assert!(k0 + w - 1 + 8 * V <= row.len());
-            let (kr, kar) = (&self.ws[r * w..(r + 1) * w], &ka[r * w..(r + 1) * w]);
-            for c in 0..w {
-                let base = row.as_ptr().add(k0 + c);
-                let k = _mm256_set1_ps(*kr.get_unchecked(c));
-                let kav = _mm256_set1_ps(*kar.get_unchecked(c));
-                for j in 0..V {
-                    let bv = _mm256_loadu_ps(base.add(8 * j));
-                    let kb = _mm256_mul_ps(k, bv);
-                    a[j] = _mm256_fmadd_ps(kav, bv, a[j]);
-                    p[j] = _mm256_add_ps(p[j], kb);
-                    q[j] = _mm256_fmadd_ps(kb, bv, q[j]);
-                }
-            }
-        }
+        // In bounds: the strip is padded by 32 past every start below n.
+        assert!(self.strip.len() >= w * stride && k0 + w - 1 + 8 * V <= stride);
+        let bases: [*const f32; V] = std::array::from_fn(|j| self.strip.as_ptr().add(k0 + 8 * j));
+        let sums = window_sums_avx2::<V>(self.ws, ka, w, stride, bases);
         let mut buf = [0.0f32; 32];
         let m = (8 * V).min(n - k0);
-        for (src, dst) in [(&a, &mut *out), (&p, &mut *sb), (&q, &mut *sbb)] {
+        for (src, dst) in sums.iter().zip([&mut *out, &mut *sb, &mut *sbb]) {
             for (j, &v) in src.iter().enumerate() {
                 _mm256_storeu_ps(buf.as_mut_ptr().add(8 * j), v);
             }
@@ -520,6 +508,124 @@ impl Accumulate<'_> {
         }
         8 * V
     }
+}
+
+/// `Σ w·a'·b`, `Σ w·b`, `Σ w·b²` for `V` blocks of 8 candidates, block `j` reading its
+/// window row `r` at `bases[j] + r·stride + c`.
+///
+/// # Safety
+/// The CPU has AVX2 and FMA, `ws` and `ka` hold `w²` values, and every block can read
+/// `w` rows of `w − 1 + 8` values.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+#[inline]
+unsafe fn window_sums_avx2<const V: usize>(
+    ws: &[f32],
+    ka: &[f32],
+    w: usize,
+    stride: usize,
+    bases: [*const f32; V],
+) -> [[std::arch::x86_64::__m256; V]; 3] {
+    use std::arch::x86_64::*;
+    let mut a = [_mm256_setzero_ps(); V];
+    let mut p = [_mm256_setzero_ps(); V];
+    let mut q = [_mm256_setzero_ps(); V];
+    assert!(ka.len() == w * w && ws.len() == w * w);
+    for r in 0..w {
+        let (kr, kar) = (&ws[r * w..(r + 1) * w], &ka[r * w..(r + 1) * w]);
+        for c in 0..w {
+            let k = _mm256_set1_ps(*kr.get_unchecked(c));
+            let kav = _mm256_set1_ps(*kar.get_unchecked(c));
+            for j in 0..V {
+                let bv = _mm256_loadu_ps(bases[j].add(r * stride + c));
+                let kb = _mm256_mul_ps(k, bv);
+                a[j] = _mm256_fmadd_ps(kav, bv, a[j]);
+                p[j] = _mm256_add_ps(p[j], kb);
+                q[j] = _mm256_fmadd_ps(kb, bv, q[j]);
+            }
+        }
+    }
+    [a, p, q]
+}
+
+/// The lowest ZNCC cost of at most 8 candidates `xb0 + k` on each of several rows
+/// `ybs` of `b`: what [`zncc_strip`] would give, row by row, with the rows' candidates
+/// side by side in the AVX registers (one row alone would leave the FMA units idle,
+/// waiting on each other's results).
+fn zncc_short_rows(
+    win: &ZnccWindow,
+    b: &GrayImage,
+    ybs: &[usize],
+    xb0: usize,
+    n: usize,
+) -> Vec<f32> {
+    let lowest = |costs: &[f32]| costs[argmin(costs)];
+    #[cfg(target_arch = "x86_64")]
+    if n <= 8 && is_x86_feature_detected!("avx2") && is_x86_feature_detected!("fma") {
+        let h = win.h;
+        let w = 2 * h + 1;
+        let span = n + w - 1;
+        let stride = span + 8;
+        let mean = win.mean as f32;
+        let mut strips = vec![0.0f32; ybs.len() * w * stride];
+        for (strip, &yb) in strips.chunks_exact_mut(w * stride).zip(ybs) {
+            for r in 0..w {
+                let src = &b.row(yb + r - h)[xb0 - h..xb0 - h + span];
+                for (t, &v) in strip[r * stride..].iter_mut().zip(src) {
+                    *t = v - mean;
+                }
+            }
+        }
+        let ka: Vec<f32> = win
+            .ws
+            .iter()
+            .zip(&win.patch)
+            .map(|(&k, &a)| k * a)
+            .collect();
+        let mut sums = vec![[[0.0f32; 8]; 3]; ybs.len()];
+        for (g, group) in sums.chunks_mut(4).enumerate() {
+            let base = |j: usize| strips[(4 * g + j) * w * stride..].as_ptr();
+            // SAFETY: the CPU has the features; each strip holds w rows of stride ≥ w − 1 + 8.
+            unsafe {
+                use std::arch::x86_64::*;
+                let m = group.len();
+                let mut put = |src: &[[__m256; 4]; 3], m: usize| {
+                    for (k, sum) in src.iter().enumerate() {
+                        for (j, &v) in sum.iter().enumerate().take(m) {
+                            _mm256_storeu_ps(group[j][k].as_mut_ptr(), v);
+                        }
+                    }
+                };
+                let zero = _mm256_setzero_ps();
+                let pad = |s: [[__m256; 1]; 3]| s.map(|v| [v[0], zero, zero, zero]);
+                match m {
+                    1 => put(
+                        &pad(window_sums_avx2::<1>(&win.ws, &ka, w, stride, [base(0)])),
+                        1,
+                    ),
+                    _ => {
+                        let bases: [*const f32; 4] = std::array::from_fn(|j| base(j.min(m - 1)));
+                        put(&window_sums_avx2::<4>(&win.ws, &ka, w, stride, bases), m)
+                    }
+                }
+            }
+        }
+        return sums
+            .iter()
+            .map(|[a, p, q]| {
+                let mut out = a[..n].to_vec();
+                zncc_finish(win, &p[..n], &q[..n], &mut out);
+                lowest(&out)
+            })
+            .collect();
+    }
+    ybs.iter()
+        .map(|&yb| {
+            let mut out = vec![0.0f32; n];
+            zncc_strip(win, b, yb, xb0, n, &mut out);
+            lowest(&out)
+        })
+        .collect()
 }
 
 /// Adaptive support weights (Yoon & Kweon 2006): pixels of the window that look like
@@ -538,14 +644,18 @@ fn support_weights(img: &GrayImage, x: usize, y: usize, h: usize) -> Vec<f32> {
     centre /= count;
     let gamma_p = (h as f32).max(1.0);
     let mut out = Vec::with_capacity(w * w);
+    // The exponents first, in loops the compiler can vectorise, then the exponentials.
     for r in 0..w {
-        let row = img.row(y + r - h);
-        for c in 0..w {
-            let dist =
-                (((r as f32 - h as f32).powi(2) + (c as f32 - h as f32).powi(2)).sqrt()) / gamma_p;
-            let diff = (row[x + c - h] - centre).abs() / limits::GAMMA_GREY;
-            out.push((-(diff + dist)).exp());
-        }
+        let row = &img.row(y + r - h)[x - h..=x + h];
+        let dr = (r as f32 - h as f32).powi(2);
+        out.extend(row.iter().enumerate().map(|(c, &v)| {
+            let dist = ((dr + (c as f32 - h as f32).powi(2)).sqrt()) / gamma_p;
+            let diff = (v - centre).abs() / limits::GAMMA_GREY;
+            -(diff + dist)
+        }));
+    }
+    for v in out.iter_mut() {
+        *v = v.exp();
     }
     out
 }
@@ -962,10 +1072,27 @@ impl Probe<'_> {
         let d0 = best.d_lo + best.best as i32;
         let (lo, hi) = ((d0 - 3).max(d_lo), (d0 + 3).min(d_hi));
         let mut best_dy = 0;
-        for &dy in dys.iter().filter(|&&dy| dy != 0) {
-            let rs = self.row(dy, lo, hi);
-            if rs.curve[rs.best] < best_cost {
-                best_cost = rs.curve[rs.best];
+        let others: Vec<i32> = dys.iter().copied().filter(|&dy| dy != 0).collect();
+        let lowest: Vec<f32> = match &self.zncc {
+            Some(win) if hi - lo < 8 => {
+                let ybs: Vec<usize> = others
+                    .iter()
+                    .map(|&dy| (self.y as i32 + dy) as usize)
+                    .collect();
+                let xb0 = (self.x as i32 - hi) as usize;
+                zncc_short_rows(win, self.right, &ybs, xb0, (hi - lo + 1) as usize)
+            }
+            _ => others
+                .iter()
+                .map(|&dy| {
+                    let rs = self.row(dy, lo, hi);
+                    rs.curve[rs.best]
+                })
+                .collect(),
+        };
+        for (&dy, &c) in others.iter().zip(&lowest) {
+            if c < best_cost {
+                best_cost = c;
                 best_dy = dy;
             }
         }
@@ -1226,14 +1353,15 @@ fn fit_shift(
     let w = 2 * h + 1;
     let width = right.width() as f64;
     let mut theta = [d0, 1.0, 0.0];
-    let total: f64 = weights.iter().map(|&k| k as f64).sum();
-    // The left window's weighted moments do not change between iterations.
-    let (mut sl, mut sl2) = (0.0f64, 0.0f64);
+    // The weights' sum and the left window's weighted moments, which do not change
+    // between iterations.
+    let (mut total, mut sl, mut sl2) = (0.0f64, 0.0f64, 0.0f64);
     for v in 0..w {
         let lrow = &left.row(y + v - h)[x - h..=x + h];
         for (u, &l) in lrow.iter().enumerate() {
             let k = weights[v * w + u] as f64;
             let l = l as f64;
+            total += k;
             sl += k * l;
             sl2 += k * l * l;
         }
