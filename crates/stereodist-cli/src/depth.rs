@@ -16,9 +16,9 @@ use std::path::{Path, PathBuf};
 use std::sync::mpsc;
 use std::time::{Duration, Instant};
 use stereodist::{
-    compute_disparity, decode_rgb, depth_m, depth_stats, original_left_point, prepare,
-    unrectify_disparity, write_atomic, write_depth_outputs, AlignOptions, DenseCost, DenseMethod,
-    DenseOptions, DisparityMap, Paths, PointColors, Rectification, Rig, DEPTH_PNG_MAX_M,
+    compute_disparity, decode_rgb, depth_stats, prepare, unrectify_disparity,
+    write_depth_outputs_with_lens, AlignOptions, DenseCost, DenseMethod, DenseOptions, Paths,
+    PointColors, DEPTH_PNG_MAX_M,
 };
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
@@ -169,17 +169,15 @@ pub fn run(a: DepthArgs) -> Result<()> {
         Some(rgb) => PointColors::Rgb(rgb),
         None => PointColors::Grey(pair.left()),
     };
-    let written = match (a.ply.as_deref(), pair.rectification()) {
-        (Some(path), Some(rect)) => {
-            let (bytes, n) = original_ply(&map, &rig, rect, colors);
-            let mut written = write_depth_outputs(&a.out, &map, &rig, None)?;
-            write_atomic(path, &bytes)?;
-            written.files.push(path.to_path_buf());
-            written.ply_points = Some(n);
-            written
-        }
-        (ply, _) => write_depth_outputs(&a.out, &map, &rig, ply.map(|p| (p, colors)))?,
-    };
+    // A rectified pair's map is in the original, distorting camera's pixels: its
+    // cloud takes each pixel's undistorted ray.
+    let written = write_depth_outputs_with_lens(
+        &a.out,
+        &map,
+        &rig,
+        pair.rectification(),
+        a.ply.as_deref().map(|p| (p, colors)),
+    )?;
     let writing = t.elapsed();
     progress.finish();
 
@@ -267,51 +265,6 @@ pub fn run(a: DepthArgs) -> Result<()> {
     out.write_all(s.as_bytes())?;
     out.flush()?;
     Ok(())
-}
-
-/// The point cloud of a map carried back to the original left picture, in the library's
-/// PLY layout (binary little-endian, `x y z` float metres, `red green blue`): the
-/// library's writer triangulates with a pinhole rig, but these pixels are the original,
-/// distorting camera's, so each point is the pixel's undistorted ray at its depth.
-fn original_ply(
-    map: &DisparityMap,
-    rig: &Rig,
-    rect: &Rectification,
-    colors: PointColors<'_>,
-) -> (Vec<u8>, usize) {
-    let depth = depth_m(map, rig);
-    let mut body = Vec::new();
-    let mut n = 0;
-    for y in 0..map.height {
-        for x in 0..map.width {
-            let i = y * map.width + x;
-            let Some(p) = original_left_point(rect, [x as f64, y as f64], depth[i] as f64) else {
-                continue;
-            };
-            for c in p {
-                body.extend_from_slice(&(c as f32).to_le_bytes());
-            }
-            match colors {
-                PointColors::Grey(g) => {
-                    let v = g.as_slice()[i].round().clamp(0.0, 255.0) as u8;
-                    body.extend_from_slice(&[v, v, v]);
-                }
-                PointColors::Rgb(c) => body.extend_from_slice(&c.data[i * 3..i * 3 + 3]),
-            }
-            n += 1;
-        }
-    }
-    let mut bytes = format!(
-        "ply\nformat binary_little_endian 1.0\n\
-         comment stereodist point cloud: metres, left camera frame (X right, Y down, Z forward)\n\
-         element vertex {n}\n\
-         property float x\nproperty float y\nproperty float z\n\
-         property uchar red\nproperty uchar green\nproperty uchar blue\n\
-         end_header\n"
-    )
-    .into_bytes();
-    bytes.extend_from_slice(&body);
-    (bytes, n)
 }
 
 /// Creates the output folder and proves it writable with a file that is removed

@@ -24,6 +24,8 @@ use crate::dense::DisparityMap;
 use crate::error::{Error, Result};
 use crate::fsutil::write_atomic;
 use crate::image::{check_size, GrayImage, MAX_PIXELS};
+use crate::rectified::original_left_point;
+use crate::rectify::Rectification;
 use std::io::Cursor;
 use std::path::{Path, PathBuf};
 
@@ -300,7 +302,7 @@ pub fn write_ply(
     rig: &Rig,
     colors: PointColors<'_>,
 ) -> Result<usize> {
-    let (bytes, n) = encode_ply(map, rig, colors, path)?;
+    let (bytes, n) = encode_ply(map, rig, None, colors, path)?;
     write_atomic(path, &bytes)?;
     Ok(n)
 }
@@ -327,6 +329,19 @@ pub fn write_depth_outputs(
     rig: &Rig,
     ply: Option<(&Path, PointColors<'_>)>,
 ) -> Result<WrittenFiles> {
+    write_depth_outputs_with_lens(dir, map, rig, None, ply)
+}
+
+/// [`write_depth_outputs`] of a map in an original, distorting camera's pixels (see
+/// [`crate::unrectify_disparity`]): with `lens`, the point cloud takes each pixel's
+/// undistorted ray at its depth instead of the pinhole `rig`'s.
+pub fn write_depth_outputs_with_lens(
+    dir: &Path,
+    map: &DisparityMap,
+    rig: &Rig,
+    lens: Option<&Rectification>,
+    ply: Option<(&Path, PointColors<'_>)>,
+) -> Result<WrittenFiles> {
     check_map(map, dir)?;
     let depth = depth_m(map, rig);
     let at = |name: &str| dir.join(name);
@@ -347,7 +362,7 @@ pub fn write_depth_outputs(
     ];
     let mut ply_points = None;
     if let Some((path, colors)) = ply {
-        let (bytes, n) = encode_ply(map, rig, colors, path)?;
+        let (bytes, n) = encode_ply(map, rig, lens, colors, path)?;
         encoded.push((path.to_path_buf(), bytes));
         ply_points = Some(n);
     }
@@ -489,6 +504,7 @@ fn depth_or_disparity_range(values: impl Iterator<Item = f64>) -> Option<(f64, f
 fn encode_ply(
     map: &DisparityMap,
     rig: &Rig,
+    lens: Option<&Rectification>,
     colors: PointColors<'_>,
     path: &Path,
 ) -> Result<(Vec<u8>, usize)> {
@@ -522,9 +538,15 @@ fn encode_ply(
     for y in 0..map.height {
         for x in 0..map.width {
             let i = y * map.width + x;
-            let Some(p) = depth_of(rig, map.data[i])
-                .and_then(|_| rig.triangulate(x as f64, y as f64, map.data[i] as f64))
-            else {
+            let (px, d) = ([x as f64, y as f64], map.data[i]);
+            let point = match lens {
+                // The depth as depth.pfm stores it (f32), as the cloud has always used.
+                Some(rect) => {
+                    depth_of(rig, d).and_then(|z| original_left_point(rect, px, z as f32 as f64))
+                }
+                None => depth_of(rig, d).and_then(|_| rig.triangulate(px[0], px[1], d as f64)),
+            };
+            let Some(p) = point else {
                 continue;
             };
             for c in p {

@@ -257,7 +257,18 @@ pub fn prepare_loaded(
             None => (rig, None),
         }
     };
-    let rectified = rectified.map(|rect| {
+    Ok(assemble(name, pair, rig, rectified, notes))
+}
+
+/// The pair from its parts; with `rect`, the pictures matching happens in are made here.
+pub(crate) fn assemble(
+    name: String,
+    pair: LoadedPair,
+    rig: Rig,
+    rect: Option<Rectification>,
+    notes: Vec<String>,
+) -> PreparedPair {
+    let rectified = rect.map(|rect| {
         let (l, r) = rect.rectify_pair(&pair.left, &pair.right);
         Rectified {
             rect,
@@ -265,7 +276,7 @@ pub fn prepare_loaded(
             right: r,
         }
     });
-    Ok(PreparedPair {
+    PreparedPair {
         name,
         left: pair.left,
         right: pair.right,
@@ -275,7 +286,7 @@ pub fn prepare_loaded(
         rectified,
         aligned: None,
         notes,
-    })
+    }
 }
 
 /// `LEFT.yaml,RIGHT.yaml`: a pair of ROS camera_info files given as one `--calib`.

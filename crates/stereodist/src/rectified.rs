@@ -7,9 +7,10 @@ use crate::dense::DisparityMap;
 use crate::distortion::Distortion;
 use crate::error::{Error, Result};
 use crate::image::GrayImage;
-use crate::measure::{measure_points, MeasureOptions, Measurement};
+use crate::measure::{MeasureOptions, Measurement};
 use crate::pixel::LeftPx;
 use crate::rectify::{mat3_transpose, mat3_vec, stereo_rectify, Mat3, Rectification};
+use crate::setup::LoadedPair;
 use crate::stereo_calib::{DistortionModel, StereoCalibration, TranslationUnit};
 
 fn intrinsics(k: &Mat3) -> Intrinsics {
@@ -86,51 +87,17 @@ pub fn measure_points_calibrated(
     opts: &MeasureOptions,
 ) -> Result<(Rig, Vec<Measurement>)> {
     let rect = rectification_of(calib, left.width(), left.height())?;
-    let (l, r) = rect.rectify_pair(left, right);
     let mut rig = rect.rig()?;
     rig.source = CameraSource(format!("{}, rectified (Bouguet)", calib.source));
-    let inside: Vec<LeftPx> = points
-        .iter()
-        .map(|p| {
-            let q = rect
-                .left
-                .to_rectified([p.x, p.y])
-                .ok_or_else(|| Error::Point {
-                    x: p.x,
-                    y: p.y,
-                    message: "cannot be mapped through the lens model into the rectified picture"
-                        .into(),
-                })?;
-            Ok(LeftPx::new(q[0], q[1]))
-        })
-        .collect::<Result<_>>()?;
-    let back: Mat3 = mat3_transpose(&rect.left.rotation);
-    let mut out = measure_points(&l, &r, &rig, &inside, opts)?;
-    for (m, p) in out.iter_mut().zip(points) {
-        m.x = p.x;
-        m.y = p.y;
-        if let (Some(xr), Some(yr)) = (m.x_right, m.y_right) {
-            let o = rect.right.to_original([xr, yr]);
-            m.x_right = o.map(|o| o[0]);
-            m.y_right = o.map(|o| o[1]);
-        }
-        if let Some(pt) = m.point_m {
-            let orig = mat3_vec(&back, pt);
-            if let (Some(u), Some(z)) = (m.uncertainty_m, m.distance_m) {
-                m.uncertainty_m = Some(u * orig[2].abs() / z.abs().max(1e-12));
-            }
-            m.distance_m = Some(orig[2]);
-            m.point_m = Some(orig);
-        }
-        let note =
-            "measured in the rectified pictures; positions and the 3-D point in the original ones";
-        m.note = if m.note.is_empty() {
-            note.to_string()
-        } else {
-            format!("{}; {note}", m.note)
-        };
-    }
-    Ok((rig, out))
+    let loaded = LoadedPair {
+        left: left.clone(),
+        right: right.clone(),
+        left_bytes: Vec::new(),
+        right_bytes: Vec::new(),
+    };
+    let pair =
+        crate::prepared::assemble(String::new(), loaded, rig.clone(), Some(rect), Vec::new());
+    Ok((rig, pair.measure(points, opts)?))
 }
 
 /// A disparity map of the rectified pair (as [`Rectification::rectify_pair`] makes it)
