@@ -1,9 +1,11 @@
 #!/usr/bin/env python3
 """Wall time of `stereodist depth` without a range against the case's own range (min of
---runs runs each, interleaved), on the shared cases' picture files.
-  python3 bench/auto_range_depth.py [--bin target/release/stereodist] [--runs 3]
+--runs runs each, interleaved), on the shared cases' picture files, and the processes'
+CPU time (user + system, median), which a busy machine disturbs less than the wall time
+(most of a small case's wall time is spent waiting for its files to reach the disk).
+  python3 bench/auto_range_depth.py [--bin target/release/stereodist] [--runs 3] [--cases tsukuba cones]
 """
-import argparse, subprocess, tempfile, time
+import argparse, resource, statistics, subprocess, tempfile, time
 
 D = "../shared/data"
 CASES = [  # left, right, the case's range (as `stereodist eval`: 0..ndisp-1)
@@ -20,18 +22,30 @@ CASES = [  # left, right, the case's range (as `stereodist eval`: 0..ndisp-1)
 p = argparse.ArgumentParser()
 p.add_argument("--bin", default="target/release/stereodist")
 p.add_argument("--runs", type=int, default=3)
+p.add_argument("--cases", nargs="*", help="names of the cases to run (default: all)")
 a = p.parse_args()
+
+
+def cpu():
+    r = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return r.ru_utime + r.ru_stime
+
+
 with tempfile.TemporaryDirectory() as out:
-    for name, l, r, nd in CASES:
+    for name, l, r, nd in [c for c in CASES if not a.cases or c[0] in a.cases]:
         base = [a.bin, "depth", l, r, "--focal-px", "1000", "--baseline", "1m", "-o", out]
         best = {"manual": 1e9, "auto": 1e9}
+        used = {"manual": [], "auto": []}
         line = ""
         for _ in range(a.runs):
             for k, extra in (("manual", ["--max-disp", str(nd)]), ("auto", [])):
-                t = time.perf_counter()
+                t, c = time.perf_counter(), cpu()
                 o = subprocess.run(base + extra, capture_output=True, text=True, check=True)
                 best[k] = min(best[k], time.perf_counter() - t)
+                used[k].append(cpu() - c)
                 if k == "auto":
                     line = next(s for s in o.stdout.splitlines() if s.startswith("disparity range"))
+        cm, ca = (statistics.median(used[k]) for k in ("manual", "auto"))
         print(f"{name}: manual {1000 * best['manual']:.0f} ms, auto {1000 * best['auto']:.0f} ms, "
-              f"ratio {best['auto'] / best['manual']:.2f} ({line})")
+              f"ratio {best['auto'] / best['manual']:.2f}; CPU {1000 * cm:.0f} / {1000 * ca:.0f} ms, "
+              f"ratio {ca / cm:.2f} ({line})")

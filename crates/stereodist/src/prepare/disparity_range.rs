@@ -132,6 +132,11 @@ pub struct RangeOptions {
     /// range needs no subpixel precision, and the estimate should cost little beside
     /// the dense matching it bounds.
     pub max_pixels: usize,
+    /// Pictures of at least this many pixels are matched at least halved (2×2 blocks
+    /// averaged), also below [`RangeOptions::max_pixels`]: dense matching of a small
+    /// picture takes a few tens of ms, and an estimate at full resolution would add a
+    /// quarter to that, while halved its corners still put the range within a pixel.
+    pub halve_from_pixels: usize,
     /// The share of matched disparities left out at each end before the margin: false
     /// matches that pass both checks are a few per cent, at any disparity.
     pub tail: f64,
@@ -148,6 +153,7 @@ impl Default for RangeOptions {
             rows_px: 4.0,
             features: 1000,
             max_pixels: 150_000,
+            halve_from_pixels: 100_000,
             tail: 0.01,
             margin_px: 6.0,
             margin_share: 0.2,
@@ -180,14 +186,13 @@ pub fn estimate_disparity_range(
         });
     }
     let search = opts.search.unwrap_or((-((w / 4) as i32), (w / 2) as i32));
-    let (features, matches) = sparse_matches(
-        left,
-        right,
-        search,
-        opts.rows_px,
-        opts.features,
-        opts.max_pixels,
-    );
+    let budget = if w * h >= opts.halve_from_pixels {
+        opts.max_pixels.min(w * h / 4)
+    } else {
+        opts.max_pixels
+    };
+    let (features, matches) =
+        sparse_matches(left, right, search, opts.rows_px, opts.features, budget);
     range_of(&matches, features, w, opts)
 }
 
