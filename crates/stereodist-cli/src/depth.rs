@@ -7,7 +7,10 @@
 //! back to the original left picture (`unrectify_disparity`): a depth map is only of
 //! use in the pixels of the picture the user has.
 
-use crate::measure::{align_options_for, given_range, CameraArgs, PairArgs};
+use crate::measure::{
+    align_options_for, given_range, prepare_for_known, solve_references, CameraArgs, KnownArgs,
+    PairArgs,
+};
 use crate::progress::{show_bytes, Bar};
 use anyhow::{Context, Result};
 use clap::Args;
@@ -20,7 +23,9 @@ use stereodist::output::{
     decode_rgb, write_depth_outputs_with_lens, PointColors, RgbPicture, WrittenFiles,
     DEPTH_PNG_MAX_M,
 };
-use stereodist::{prepare, DenseCost, DenseMethod, DenseOptions, DisparityMap, PreparedPair, Rig};
+use stereodist::{
+    DenseCost, DenseMethod, DenseOptions, DisparityMap, MeasureOptions, PreparedPair, Rig,
+};
 
 /// The dense matcher's flags that `depth` and `eval` share, parsed by the library's
 /// own `FromStr`s.
@@ -88,6 +93,11 @@ pub struct DepthArgs {
     /// Also write a coloured point cloud (binary PLY, metres) to FILE.
     #[arg(long, value_name = "FILE")]
     pub ply: Option<PathBuf>,
+    /// The scale (and the frames' shift) from what is known of the scene, as `measure`
+    /// takes them: the depth maps and the cloud are then in metres of the solved rig,
+    /// and the summary gives the solved values with their σ.
+    #[command(flatten)]
+    pub known: KnownArgs,
     /// Most memory the matcher may use, with a unit (e.g. 2GiB, 800MB); a run that
     /// would need more is refused before matching. Default: half of this machine's.
     #[arg(long, value_name = "SIZE", value_parser = crate::progress::parse_memory)]
@@ -166,7 +176,8 @@ pub fn run(a: DepthArgs) -> Result<()> {
     let progress = Bar::new();
     progress.spin("reading the pictures");
     let input = a.pair.input();
-    let mut pair = prepare(input, &a.camera.spec())?;
+    let known = a.known.list();
+    let (mut pair, baseline_known) = prepare_for_known(input, &a.camera.spec(), &known)?;
     let mut remarks: Vec<String> = stereodist::calib::plausible::rig_warnings(pair.rig())
         .into_iter()
         .map(|w| format!("warning: {w}"))
@@ -184,7 +195,6 @@ pub fn run(a: DepthArgs) -> Result<()> {
         );
     }
     let (w, h) = (pair.left().width(), pair.left().height());
-    let rig = pair.rig().clone();
     progress.spin("estimating the disparity range");
     let range = pair.resolve_disparity_range(
         given_range(a.min_disp, a.max_disp, w),
@@ -195,6 +205,15 @@ pub fn run(a: DepthArgs) -> Result<()> {
     }
     let range = range.0;
     remarks.push(range.summary());
+    if !known.is_empty() {
+        progress.spin("solving the known references");
+    }
+    let mut refs = MeasureOptions::default();
+    (refs.matching.min_disp, refs.matching.max_disp) = (range.min_px, range.max_px);
+    let (rig, solved) = solve_references(&pair, pair.rig().clone(), &known, &refs, baseline_known)?;
+    if let Some(s) = &solved {
+        remarks.push(format!("solved: {}", s.summary()));
+    }
     let opts = a.options((range.min_px, range.max_px));
     opts.validate(w).with_context(|| {
         format!(
@@ -234,6 +253,10 @@ pub fn run(a: DepthArgs) -> Result<()> {
     let t = Instant::now();
     let depth = pair.depth_with_progress(&opts, &|f| progress.set(f))?;
     let map = &depth.map;
+    let stats = match solved {
+        Some(_) => stereodist::output::depth_stats(map, &rig),
+        None => depth.stats.clone(),
+    };
     let matching = t.elapsed();
 
     progress.spin("writing the files");
@@ -242,7 +265,6 @@ pub fn run(a: DepthArgs) -> Result<()> {
     let writing = t.elapsed();
     progress.finish();
 
-    let stats = &depth.stats;
     let mut s = String::new();
     let _ = writeln!(s, "size: {w}x{h} px");
     for r in &remarks {

@@ -304,8 +304,8 @@ pub struct KnownArgs {
     /// the distance is the depth along the camera's axis, as distance_m). With no
     /// --baseline it solves the baseline; with one, the frames' horizontal shift
     /// (the principal points' difference, as a Nintendo 3DS stores its frames); two
-    /// solve both. May repeat. The solved values and their σ are printed on stderr
-    /// and in the JSON's `solved`.
+    /// solve both. May repeat. The solved values and their σ are reported (measure:
+    /// on stderr and in the JSON's `solved`; depth: in its summary).
     #[arg(long = "known-distance", value_name = "X,Y=DIST", value_parser = parse_known_distance, allow_hyphen_values = true)]
     pub distance: Vec<(f64, f64, Length)>,
     /// Two points whose 3-D distance is known, X1,Y1:X2,Y2=LENGTH with a unit (e.g.
@@ -406,15 +406,16 @@ pub fn prepare_for_known(
     }
 }
 
-/// Solves the references on `pair` searched with `opts`, and returns the rig to measure with (the pair's reporting rig with the
-/// solution) and the solution.
+/// Solves the references on `pair` searched with `opts`, and returns `rig` (the pair's
+/// rig, or its reporting rig) with the solution, and the solution: `measure`, `depth`
+/// and `batch` scale their metres with it.
 pub fn solve_references(
     pair: &PreparedPair,
+    rig: Rig,
     known: &[Known],
     opts: &MeasureOptions,
     baseline_known: bool,
 ) -> Result<(Rig, Option<Solved>)> {
-    let rig = pair.reporting_rig();
     if known.is_empty() {
         return Ok((rig, None));
     }
@@ -547,7 +548,8 @@ pub fn run(a: MeasureArgs) -> Result<()> {
     let w = pair.left().width();
     let (range, mut notes) = resolve_range(&pair, a.matching.given_range(w));
     let opts = a.matching.options_in((range.min_px, range.max_px));
-    let (rig, solved) = solve_references(&pair, &known, &opts, baseline_known)?;
+    let (rig, solved) =
+        solve_references(&pair, pair.reporting_rig(), &known, &opts, baseline_known)?;
     // A big points file takes minutes: say so on a terminal while it runs.
     let progress = (points.len() >= 100).then(|| {
         let bar = crate::progress::Bar::new();

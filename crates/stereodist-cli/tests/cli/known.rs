@@ -1,7 +1,8 @@
 //! Scale from what the user knows (`--known-distance`, `--known-length`, `--far-at`) and
 //! the automatic disparity range, on the demo's pictures with no baseline given.
 
-use super::{demo, fails, json, markers, stereodist, text, within_pct};
+use super::{demo, fails, json, markers, ok, path_str, stereodist, text, within_pct, TempDir};
+use stereodist::io::read_pfm;
 
 /// `measure` on the demo with `--hfov 50deg` only (no baseline), every other board
 /// measured; returns the JSON and stderr.
@@ -140,6 +141,81 @@ fn depth_needs_no_range_and_says_which_it_used() {
     assert!(stdout.contains("disparity range 0..="), "{stdout}");
     assert!(stdout.contains("auto"), "{stdout}");
     let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// The median of the finite depths in the 5×5 pixels around `(x, y)`.
+fn depth_near(depth: &[f32], width: usize, (x, y): (f64, f64)) -> f64 {
+    let (x, y) = (x as usize, y as usize);
+    let mut v: Vec<f64> = (y - 2..=y + 2)
+        .flat_map(|yy| (x - 2..=x + 2).map(move |xx| depth[yy * width + xx] as f64))
+        .filter(|z| z.is_finite())
+        .collect();
+    v.sort_by(f64::total_cmp);
+    v.get(v.len() / 2).copied().unwrap_or(f64::NAN)
+}
+
+/// `depth` with no baseline and a known distance: the maps come out in the metres a
+/// known baseline gives, and the summary says what was solved.
+#[test]
+fn depth_takes_its_scale_from_a_known_distance() {
+    let d = demo();
+    let (l, r) = (d.left(), d.right());
+    let dir = TempDir::new("depth-known");
+    let depth_of = |name: &str, extra: &[&str]| {
+        let out = dir.path(name);
+        let mut args = vec![
+            "depth",
+            l.as_str(),
+            r.as_str(),
+            "--hfov",
+            "50deg",
+            "-o",
+            path_str(&out),
+        ];
+        args.extend(extra);
+        let summary = ok(&args);
+        let (width, _, depth) = read_pfm(&out.join("depth.pfm")).unwrap();
+        let z: Vec<f64> = markers()[1..]
+            .iter()
+            .map(|m| depth_near(&depth, width, m.left_px))
+            .collect();
+        (summary, z)
+    };
+    let (summary, solved) = depth_of("solved", &["--known-distance", "330,602=9.986m"]);
+    let (_, given) = depth_of("given", &["--baseline", "0.2m"]);
+    assert!(summary.contains("solved: baseline 0.2"), "{summary}");
+    assert!(summary.contains(" ± "), "{summary}");
+    assert!(summary.contains("disparity range 0..="), "{summary}");
+    let scale = solved
+        .iter()
+        .zip(&given)
+        .map(|(s, g)| 100.0 * (s / g - 1.0).abs())
+        .fold(0.0, f64::max);
+    let m = &markers()[1];
+    let near = 100.0 * (solved[0] / m.distance_m - 1.0).abs();
+    println!(
+        "depth --known-distance: boards {solved:.3?} m, worst {scale:.3} % from --baseline 0.2m; {} m board {near:.2} % from the truth",
+        m.distance_m
+    );
+    // Measured: 0.00 % (the solved baseline is 0.2000 m) and 0.47 %.
+    assert!(scale < 0.1, "{scale} %");
+    assert!(near < 0.7, "{near} %");
+    // A reference that gives no scale is refused before matching, named as given.
+    let out = dir.path("far");
+    fails(
+        &[
+            "depth",
+            l.as_str(),
+            r.as_str(),
+            "--hfov",
+            "50deg",
+            "--far-at",
+            "1000,200",
+            "-o",
+            path_str(&out),
+        ],
+        &["--baseline", "--known-distance"],
+    );
 }
 
 #[test]
