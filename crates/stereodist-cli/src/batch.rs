@@ -9,8 +9,9 @@
 use crate::depth::{dense_options, ply_colour, write_maps};
 use crate::manifest::{self, check_id};
 use crate::measure::{
-    align_options_for, given_range, input_of, measure_prepared, parse_mm, parse_point, parse_sbs,
-    read_points, CameraArgs, MatchArgs, PointArg,
+    align_options_for, given_range, input_of, measure_prepared_with, parse_known_distance,
+    parse_known_length, parse_mm, parse_point, parse_sbs, prepare_for_known, read_points,
+    solve_references, CameraArgs, KnownArgs, MatchArgs, PointArg,
 };
 use anyhow::{anyhow, bail, Context, Result};
 use clap::Args;
@@ -26,9 +27,9 @@ use std::sync::Mutex;
 use std::time::Instant;
 use stereodist::dense::Paths;
 use stereodist::io::write_atomic;
-use stereodist::prepare::RangeSource;
+use stereodist::prepare::{Known, RangeSource};
 use stereodist::tooling::default_max_disp;
-use stereodist::{prepare, Angle, Cost, Length, Method};
+use stereodist::{Angle, Cost, Length, Method};
 use stereodist::{DenseCost, DenseMethod};
 
 /// Exit status when some items of the shard failed (their reasons are in their JSON).
@@ -63,6 +64,9 @@ const FIELDS: &[&str] = &[
     "points_file",
     "boxes",
     "depth",
+    "known_distance",
+    "known_length",
+    "far_at",
 ];
 
 /// Picture files `--from-folders` pairs.
@@ -151,6 +155,9 @@ struct Job {
     /// `measure --box`.
     boxes: Vec<[f64; 4]>,
     depth: Option<DepthJob>,
+    /// What is known of the scene, solving the baseline and frame shift as
+    /// `measure --known-distance` does.
+    known: Vec<Known>,
 }
 
 struct DepthJob {
@@ -207,7 +214,7 @@ pub fn run(a: BatchArgs) -> Result<ExitCode> {
                         status: "failed",
                         error: Some("internal error: the item's processing panicked".into()),
                     };
-                    let _ = write_result(&a.out, &item.id, &o, Vec::new(), Map::new(), &[]);
+                    let _ = write_result(&a.out, &item.id, &o, Vec::new(), Map::new(), &[], None);
                     o
                 })
             };
@@ -465,9 +472,11 @@ fn is_done(out: &Path, id: &str) -> bool {
 fn run_item(item: &Item, base: &Path, d: &Defaults, out: &Path) -> Outcome {
     let mut files = Map::new();
     let mut notes = Vec::new();
+    let mut solved_json = None;
     let result = (|| -> Result<Vec<Value>> {
         let job = job_of(item, base, d).with_context(|| item.origin.clone())?;
-        let mut pair = prepare(job.input, &job.camera.spec())?;
+        let (mut pair, baseline_known) =
+            prepare_for_known(job.input, &job.camera.spec(), &job.known)?;
         if job.align {
             let opts = align_options_for(job.matching.min_disp.unwrap_or(0), job.matching.max_disp);
             pair.align(&opts).context("align")?;
@@ -483,10 +492,21 @@ fn run_item(item: &Item, base: &Path, d: &Defaults, out: &Path) -> Outcome {
         if range.source != RangeSource::Given {
             notes.push(range.summary());
         }
+        let opts = job.matching.options_in((range.min_px, range.max_px));
+        let (rig, solved) = solve_references(
+            &pair,
+            pair.reporting_rig(),
+            &job.known,
+            &opts,
+            baseline_known,
+        )?;
+        if let Some(s) = &solved {
+            notes.push(s.summary());
+            solved_json = Some(serde_json::to_value(s)?);
+        }
         let mut measurements = Vec::new();
         if !job.points.is_empty() || !job.boxes.is_empty() {
-            let opts = job.matching.options_in((range.min_px, range.max_px));
-            let (rig, mut ms) = measure_prepared(&pair, job.points, &opts)?;
+            let mut ms = measure_prepared_with(&pair, &rig, job.points, &opts)?;
             if !job.boxes.is_empty() {
                 ms.extend(
                     pair.measure_boxes_with_rig(&rig, &job.boxes, &opts)
@@ -506,6 +526,9 @@ fn run_item(item: &Item, base: &Path, d: &Defaults, out: &Path) -> Outcome {
                             "disparity_range_source".into(),
                             serde_json::json!(range.source.name()),
                         );
+                        if let Some(s) = &solved_json {
+                            o.insert("solved".into(), s.clone());
+                        }
                     }
                     Ok::<_, serde_json::Error>(v)
                 })
@@ -534,10 +557,14 @@ fn run_item(item: &Item, base: &Path, d: &Defaults, out: &Path) -> Outcome {
                 None => None,
             };
             let map = pair.depth(&opts)?.map;
+            let depth_rig = match &solved {
+                Some(s) => s.apply(pair.rig()),
+                None => pair.rig().clone(),
+            };
             let written = write_maps(
                 &pair,
                 &map,
-                pair.rig(),
+                &depth_rig,
                 &dir,
                 ply.as_deref(),
                 colour.as_ref(),
@@ -569,7 +596,16 @@ fn run_item(item: &Item, base: &Path, d: &Defaults, out: &Path) -> Outcome {
             Vec::new(),
         ),
     };
-    if let Err(e) = write_result(out, &item.id, &outcome, measurements, files, &notes) {
+    let written = write_result(
+        out,
+        &item.id,
+        &outcome,
+        measurements,
+        files,
+        &notes,
+        solved_json,
+    );
+    if let Err(e) = written {
         return Outcome {
             status: "failed",
             error: Some(format!("writing the result: {}", crate::one_line(&e))),
@@ -586,8 +622,9 @@ fn write_result(
     measurements: Vec<Value>,
     files: Map<String, Value>,
     notes: &[String],
+    solved: Option<Value>,
 ) -> Result<()> {
-    let v = json!({
+    let mut v = json!({
         "id": id,
         "status": o.status,
         "error": o.error,
@@ -595,6 +632,9 @@ fn write_result(
         "files": files,
         "notes": notes,
     });
+    if let (Some(s), Some(o)) = (solved, v.as_object_mut()) {
+        o.insert("solved".into(), s);
+    }
     let mut text = serde_json::to_string_pretty(&v)?;
     text.push('\n');
     write_atomic(&out.join(format!("{id}.json")), text.as_bytes())?;
@@ -754,7 +794,53 @@ fn job_of(item: &Item, base: &Path, d: &Defaults) -> Result<Job> {
         points,
         boxes,
         depth,
+        known: known_of(f)?,
     })
+}
+
+/// The item's `known_distance`, `known_length` and `far_at`, each one value as its
+/// flag takes it (`"330,602=9.986m"`, `"120,300:180,300=0.9m"`, `"1000,200"`) or a list
+/// of them (in a CSV cell as JSON text).
+fn known_of(f: &Map<String, Value>) -> Result<Vec<Known>> {
+    let mut a = KnownArgs::default();
+    fn bad(k: &'static str) -> impl Fn(String) -> anyhow::Error {
+        move |e| anyhow!("\"{k}\": {e}")
+    }
+    for s in strings(f, "known_distance")? {
+        a.distance
+            .push(parse_known_distance(&s).map_err(bad("known_distance"))?);
+    }
+    for s in strings(f, "known_length")? {
+        a.length
+            .push(parse_known_length(&s).map_err(bad("known_length"))?);
+    }
+    for s in strings(f, "far_at")? {
+        a.far.push(parse_point(&s).map_err(bad("far_at"))?);
+    }
+    Ok(a.list_as(["\"known_distance\"", "\"known_length\"", "\"far_at\""]))
+}
+
+/// A field holding one string or a list of strings (in a CSV cell, as JSON text).
+fn strings(f: &Map<String, Value>, k: &str) -> Result<Vec<String>> {
+    let v = match f.get(k) {
+        None | Some(Value::Null) => return Ok(Vec::new()),
+        Some(Value::String(s)) if s.trim_start().starts_with('[') => {
+            serde_json::from_str::<Value>(s)
+                .map_err(|e| anyhow!("\"{k}\": not a JSON list of strings ({e})"))?
+        }
+        Some(v) => v.clone(),
+    };
+    match v {
+        Value::String(s) => Ok(vec![s]),
+        Value::Array(a) => a
+            .iter()
+            .map(|x| match x {
+                Value::String(s) => Ok(s.clone()),
+                x => bail!("\"{k}\": expected strings as the flag takes them, found {x}"),
+            })
+            .collect(),
+        v => bail!("\"{k}\": expected a string as the flag takes it, or a list of them; found {v}"),
+    }
 }
 
 fn depth_of(

@@ -309,7 +309,10 @@ pub struct KnownArgs {
     #[arg(long = "known-distance", value_name = "X,Y=DIST", value_parser = parse_known_distance, allow_hyphen_values = true)]
     pub distance: Vec<(f64, f64, Length)>,
     /// Two points whose 3-D distance is known, X1,Y1:X2,Y2=LENGTH with a unit (e.g.
-    /// the width of a door, 120,300:180,300=0.9m): solves the baseline. May repeat.
+    /// the width of a door, 120,300:180,300=0.9m): with no baseline it solves the
+    /// baseline; with one (given, from a calibration, or a known camera's), the frames'
+    /// horizontal shift, as --known-distance does; with a --known-distance, both. May
+    /// repeat.
     #[arg(long = "known-length", value_name = "X1,Y1:X2,Y2=LEN", value_parser = parse_known_length, allow_hyphen_values = true)]
     pub length: Vec<KnownLength>,
     /// A point at practically infinite distance, X,Y (a mountain, the sky line, a far
@@ -321,6 +324,12 @@ pub struct KnownArgs {
 impl KnownArgs {
     /// The references, each named as it was given.
     pub fn list(&self) -> Vec<Known> {
+        self.list_as(["--known-distance", "--known-length", "--far-at"])
+    }
+
+    /// The references, named in messages by `names` (of the distances, the lengths and
+    /// the far points) and their values as given.
+    pub fn list_as(&self, [dist, len, far]: [&str; 3]) -> Vec<Known> {
         let mut out = Vec::new();
         for &(x, y, d) in &self.distance {
             out.push(Known {
@@ -328,7 +337,7 @@ impl KnownArgs {
                     at: LeftPx::new(x, y),
                     distance: d,
                 },
-                given_as: format!("--known-distance {x},{y}={}m", d.m()),
+                given_as: format!("{dist} {x},{y}={}m", d.m()),
             });
         }
         for &((x1, y1), (x2, y2), l) in &self.length {
@@ -338,7 +347,7 @@ impl KnownArgs {
                     b: LeftPx::new(x2, y2),
                     length: l,
                 },
-                given_as: format!("--known-length {x1},{y1}:{x2},{y2}={}m", l.m()),
+                given_as: format!("{len} {x1},{y1}:{x2},{y2}={}m", l.m()),
             });
         }
         for &(x, y) in &self.far {
@@ -346,7 +355,7 @@ impl KnownArgs {
                 kind: KnownKind::Far {
                     at: LeftPx::new(x, y),
                 },
-                given_as: format!("--far-at {x},{y}"),
+                given_as: format!("{far} {x},{y}"),
             });
         }
         out
@@ -593,21 +602,10 @@ pub fn run(a: MeasureArgs) -> Result<()> {
     print_measurements_with(a.format, &rig, &results, between, &extra)
 }
 
-/// Measures `points` in a prepared pair as `measure` reports them: each point checked
-/// inside the picture (the error names where it was given), the camera's source naming
-/// where its constants came from, the labels kept. Returns the rig the metres came from.
-pub fn measure_prepared(
-    pair: &PreparedPair,
-    points: Vec<PointArg>,
-    opts: &MeasureOptions,
-) -> Result<(Rig, Vec<Measurement>)> {
-    let rig = pair.reporting_rig();
-    let results = measure_prepared_with(pair, &rig, points, opts)?;
-    Ok((rig, results))
-}
-
-/// [`measure_prepared`] with `rig` for the matching pictures (e.g. one whose
-/// baseline was solved from references).
+/// Measures `points` in a prepared pair as `measure` reports them, in metres of `rig`
+/// (the pair's reporting rig, or one whose baseline was solved from references): each
+/// point checked inside the picture (the error names where it was given), the labels
+/// kept.
 pub fn measure_prepared_with(
     pair: &PreparedPair,
     rig: &Rig,

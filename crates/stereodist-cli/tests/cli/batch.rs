@@ -510,3 +510,77 @@ fn batch_boxes_are_those_of_measure_box() {
     assert_eq!(cli[0]["box"][0], b[0]);
     assert_eq!(cli[0]["status"], "ok", "{cli}");
 }
+
+/// `known_distance` / `known_length` / `far_at` solve an item's baseline as the flags
+/// do for `measure`: the same objects, the solution also in the item's JSON.
+#[test]
+fn batch_references_solve_as_measure_does() {
+    let dir = TempDir::new("batch-known");
+    let d = demo();
+    let others = &markers()[1..];
+    let points: Vec<String> = others
+        .iter()
+        .map(|m| format!("[{}, {}]", m.left_px.0, m.left_px.1))
+        .collect();
+    let demo_item = |id: &str, extra: &str| {
+        format!(
+            r#"{{"id": "{id}", "left": "{}", "right": "{}", "hfov": "50deg", "points": [{}]{extra}}}"#,
+            d.left(),
+            d.right(),
+            points.join(", ")
+        )
+    };
+    let manifest = [
+        demo_item("dist", r#", "known_distance": "330,602=9.986m""#),
+        demo_item("len", r#", "known_length": ["230,602:430,602=1.1658m"]"#),
+        demo_item("no-unit", r#", "known_distance": "330,602=10""#),
+        demo_item("far-only", r#", "far_at": "1000,200""#),
+    ]
+    .join("\n");
+    std::fs::write(dir.path("m.jsonl"), manifest).unwrap();
+    let out = dir.path("out");
+    let run = batch(
+        &[path_str(&dir.path("m.jsonl")), "--out", path_str(&out)],
+        &[],
+    );
+    assert_eq!(run.status.code(), Some(3), "{}", text(&run.stderr));
+    let (l, _) = lines(&run);
+    assert_eq!(
+        statuses(&l),
+        [
+            ("dist".into(), "done".into()),
+            ("far-only".into(), "failed".into()),
+            ("len".into(), "done".into()),
+            ("no-unit".into(), "failed".into()),
+        ]
+    );
+    for (id, flag, value) in [
+        ("dist", "--known-distance", "330,602=9.986m"),
+        ("len", "--known-length", "230,602:430,602=1.1658m"),
+    ] {
+        let (l, r) = (d.left(), d.right());
+        let mut args = vec!["measure", l.as_str(), r.as_str(), "--hfov", "50deg"];
+        let ats: Vec<String> = others
+            .iter()
+            .flat_map(|m| ["--at".into(), format!("{},{}", m.left_px.0, m.left_px.1)])
+            .collect();
+        args.extend(ats.iter().map(String::as_str));
+        args.extend([flag, value, "--format", "json"]);
+        let cli = json(&ok(&args));
+        let item = result(&out, id);
+        assert_eq!(item["measurements"], cli, "{id}");
+        assert_eq!(item["solved"], cli[0]["solved"], "{id}");
+        assert!(item["solved"]["baseline_sigma_m"].as_f64().unwrap() < 0.01);
+        let notes = item["notes"].to_string();
+        assert!(notes.contains("solved from 1 known reference"), "{notes}");
+    }
+    for (id, needles) in [
+        ("no-unit", ["\"known_distance\"", "unit"]),
+        ("far-only", ["point at infinity", "no scale"]),
+    ] {
+        let e = result(&out, id)["error"].as_str().unwrap().to_string();
+        for n in needles {
+            assert!(e.contains(n), "{id}: {e}");
+        }
+    }
+}

@@ -185,9 +185,9 @@ pub fn probe_rig(rig: &Rig) -> Rig {
 /// the rig before solving: its baseline is kept unless it is solved; `baseline_known`
 /// says whether that baseline is the user's (else a placeholder).
 ///
-/// What is solved: a `Far` point fixes the shift; a `Length` fixes the baseline; a
-/// `Distance` fixes the baseline when none is known, else the shift; two distances
-/// (or a distance with a length) fix both.
+/// What is solved: a `Far` point fixes the shift; a `Distance` or a `Length` fixes
+/// the baseline when none is known, else the shift; two distances (or a distance with
+/// a length) fix both.
 pub fn solve_known(
     rig: &Rig,
     probe: &Rig,
@@ -198,9 +198,11 @@ pub fn solve_known(
     let n_dist = count(known, |k| matches!(k, KnownKind::Distance { .. }));
     let n_len = count(known, |k| matches!(k, KnownKind::Length { .. }));
     let n_far = count(known, |k| matches!(k, KnownKind::Far { .. }));
-    let solve_b = !baseline_known || n_len > 0 || n_dist >= 2;
+    // A distance or a length fixes the baseline when none is known, else the shift (as
+    // a camera from the table needs: its baseline is published, its shift is not).
+    let solve_b = !baseline_known || n_dist >= 2 || (n_len > 0 && n_dist > 0);
     let solve_d = n_far > 0
-        || (n_dist >= 1 && baseline_known && n_len == 0)
+        || (baseline_known && n_dist + n_len >= 1)
         || n_dist >= 2
         || (n_len > 0 && n_dist > 0);
     let unknowns = match (solve_b, solve_d) {
@@ -279,6 +281,14 @@ pub fn solve_known(
         // Lengths alone: B in proportion.
         if let Some(b) = length_start(known, &obs, theta[1]) {
             theta[0] = b;
+        }
+    }
+    if solve_d && !solve_b && n_dist + n_far == 0 {
+        // Lengths alone with the baseline known: a length is as far as its ends' rays
+        // are apart times B/(d + doffs), which starts the shift in front of the cameras
+        // (the fit alone could settle on the mirror solution behind them).
+        if let Some(d) = length_shift_start(known, &obs, theta[0]) {
+            theta[1] = d;
         }
     }
     let free = [solve_b, solve_d];
@@ -516,6 +526,22 @@ fn length_start(known: &[Known], obs: &[Observed], doffs: f64) -> Option<f64> {
     })
 }
 
+/// The shift the first length gives with baseline `b`, taking its two ends at their
+/// mean disparity.
+fn length_shift_start(known: &[Known], obs: &[Observed], b: f64) -> Option<f64> {
+    known.iter().zip(obs).find_map(|(k, o)| match &k.kind {
+        KnownKind::Length { length, .. } => {
+            let apart = (0..3)
+                .map(|i| (o.ray[0][i] - o.ray[1][i]).powi(2))
+                .sum::<f64>()
+                .sqrt();
+            let d = b * apart / length.m() - 0.5 * (o.d[0] + o.d[1]);
+            d.is_finite().then_some(d)
+        }
+        _ => None,
+    })
+}
+
 fn inverse2(a: [[f64; 2]; 2]) -> Option<[[f64; 2]; 2]> {
     let det = a[0][0] * a[1][1] - a[0][1] * a[1][0];
     let scale = a[0][0].abs().max(a[1][1].abs()).max(1e-300);
@@ -659,6 +685,31 @@ mod tests {
         let s = solve_known(&r, &p, &[far, len], &[vec![m_far], m_len], false).unwrap();
         assert!((s.doffs_px - doffs).abs() < 1e-6, "{s:?}");
         assert!((s.baseline_m - b).abs() < 1e-6, "{s:?}");
+    }
+
+    #[test]
+    fn a_length_with_a_known_baseline_solves_the_shift() {
+        // A 3DS-like rig: the baseline from the camera table, the frames shifted.
+        let (r, (b, doffs)) = (rig(), (0.035, -100.0));
+        let r = Rig { baseline_m: b, ..r };
+        let p = probe_rig(&r);
+        let (a, c, z) = ((200.0, 240.0), (320.0, 250.0), 3.0);
+        let len = Known {
+            kind: KnownKind::Length {
+                a: LeftPx::new(a.0, a.1),
+                b: LeftPx::new(c.0, c.1),
+                length: Length::from_m(z * (120.0f64).hypot(10.0) / 600.0),
+            },
+            given_as: "--known-length".into(),
+        };
+        let m = vec![
+            seen(&p, a.0, a.1, z, b, doffs),
+            seen(&p, c.0, c.1, z, b, doffs),
+        ];
+        let s = solve_known(&r, &p, &[len], &[m], true).unwrap();
+        assert!((s.doffs_px - doffs).abs() < 1e-6, "{s:?}");
+        assert!(s.baseline_sigma_m.is_none() && s.doffs_sigma_px.unwrap() > 0.0);
+        assert_eq!(s.baseline_m, b);
     }
 
     #[test]

@@ -132,7 +132,7 @@ impl RigSpec {
                     }
                     None => format!(
                         "{}, frame shift of the {} not published: principal points taken as centred \
-                         (give the right principal point, or solve it from a far point or one of known distance)",
+                         (give the right principal point, or solve it from a far point, a known distance or a known length)",
                         rig.source, k.name
                     ),
                 });

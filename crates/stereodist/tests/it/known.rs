@@ -1,6 +1,6 @@
 //! The frames' shift of a 3DS-like pair (640×480, 60° field of view, 35 mm baseline,
-//! the right frame stored shifted by 100 px) recovered from a known distance or from
-//! a point at infinity.
+//! the right frame stored shifted by 100 px) recovered from a known distance, a known
+//! length or a point at infinity.
 
 use stereodist::io::LoadedPair;
 use stereodist::prepare::{prepare_loaded, Known, KnownError, KnownKind};
@@ -101,10 +101,23 @@ fn far(x: f64, y: f64) -> Known {
     }
 }
 
+/// Two points on the near board (2.5 m away), `px` apart along its row 330.
+fn across_near_board(f: f64, x0: f64, px: f64) -> Known {
+    let length = Length::from_m(px * 2.5 / f);
+    Known {
+        kind: KnownKind::Length {
+            a: LeftPx::new(x0, 330.0),
+            b: LeftPx::new(x0 + px, 330.0),
+            length,
+        },
+        given_as: format!("--known-length {x0},330:{},330={}m", x0 + px, length.m()),
+    }
+}
+
 #[test]
-fn the_frames_shift_comes_from_a_known_distance_or_a_far_point() {
+fn the_frames_shift_comes_from_a_known_distance_length_or_far_point() {
     for (shift, sigma, seed) in [(100usize, 1.0, 1u64), (96, 2.0, 2), (104, 0.5, 3)] {
-        let (pair, _) = shifted_pair(shift, sigma, seed);
+        let (pair, f) = shifted_pair(shift, sigma, seed);
         let opts = options(&pair);
         assert!(
             opts.matching.min_disp < -(shift as i32)
@@ -117,6 +130,7 @@ fn the_frames_shift_comes_from_a_known_distance_or_a_far_point() {
             ("far board", vec![distance(470.0, 320.0, 5.0)]),
             ("far point", vec![far(320.0, 100.0)]),
             ("both", vec![distance(200.0, 330.0, 2.5), far(320.0, 100.0)]),
+            ("length", vec![across_near_board(f, 120.0, 160.0)]),
         ] {
             let s = pair.solve_known(&known, &opts, true).unwrap();
             let err = s.doffs_px - shift as f64;
