@@ -77,8 +77,10 @@ impl Support {
 /// absolute deviation of the horizontal second difference, which flat areas leave to
 /// the noise alone.
 fn local_noise(img: &GrayImage, x0: usize, y0: usize, x1: usize, y1: usize) -> f32 {
+    // Every fourth row: the median of a few thousand samples is as good as that of the
+    // whole square, at a quarter of the cost of a step every point may take.
     let mut v = Vec::new();
-    for y in y0..=y1 {
+    for y in (y0..=y1).step_by(4) {
         let row = img.row(y);
         for x in (x0 + 1).max(1)..x1.min(img.width() - 2) {
             v.push((row[x - 1] - 2.0 * row[x] + row[x + 1]).abs());
@@ -117,56 +119,57 @@ pub(crate) fn grow_surface(img: &GrayImage, x: usize, y: usize, half: usize) -> 
         }
         s / n
     };
-    let smooth: Vec<f32> = (0..w * h).map(|i| mean3(x0 + i % w, y0 + i / w)).collect();
+    // The 3×3 means only where the flood looks: most floods stop after a few pixels
+    // (texture) or at the square's edge, long before they would have seen it all.
+    let mut smooth = vec![f32::NAN; w * h];
+    let mut smooth_at = |i: usize| {
+        if smooth[i].is_nan() {
+            smooth[i] = mean3(x0 + i % w, y0 + i / w);
+        }
+        smooth[i]
+    };
     let noise = local_noise(img, x0, y0, x1, y1);
     let tol = limits::GROW_TOL_MIN.max(limits::GROW_TOL_NOISE * noise);
-    let seed = smooth[(y - y0) * w + (x - x0)];
+    let seed = smooth_at((y - y0) * w + (x - x0));
     let mut inside = vec![false; w * h];
     let mut stack = vec![(x - x0, y - y0)];
     inside[(y - y0) * w + (x - x0)] = true;
     let mut count = 0usize;
-    let (mut touches_l, mut touches_r, mut touches_t, mut touches_b) = (false, false, false, false);
+    let (mut rx0, mut ry0, mut rx1, mut ry1) = (w, h, 0, 0);
     while let Some((u, v)) = stack.pop() {
         count += 1;
-        touches_l |= u == 0;
-        touches_r |= u == w - 1;
-        touches_t |= v == 0;
-        touches_b |= v == h - 1;
-        let mut push = |u: usize, v: usize| {
+        // A region reaching the edge of the square is not outlined within it.
+        if u == 0 || u == w - 1 || v == 0 || v == h - 1 {
+            return None;
+        }
+        (rx0, ry0, rx1, ry1) = (rx0.min(u), ry0.min(v), rx1.max(u), ry1.max(v));
+        for (u, v) in [(u - 1, v), (u + 1, v), (u, v - 1), (u, v + 1)] {
             let i = v * w + u;
-            if !inside[i] && (smooth[i] - seed).abs() < tol {
+            if !inside[i] && (smooth_at(i) - seed).abs() < tol {
                 inside[i] = true;
                 stack.push((u, v));
             }
-        };
-        if u > 0 {
-            push(u - 1, v);
-        }
-        if u + 1 < w {
-            push(u + 1, v);
-        }
-        if v > 0 {
-            push(u, v - 1);
-        }
-        if v + 1 < h {
-            push(u, v + 1);
         }
     }
-    // A region reaching the edge of the square is not outlined within it.
-    let sides = [touches_l, touches_r, touches_t, touches_b]
-        .iter()
-        .filter(|&&t| t)
-        .count();
-    if count < limits::MIN_REGION_PX || sides > 0 {
+    if count < limits::MIN_REGION_PX {
         return None;
     }
-    fill_enclosed(&mut inside, w, h);
-    let band = dilate(&inside, w, h, limits::BAND_PX);
+    // What follows needs only the region's rectangle with a margin for the band (and a
+    // ring of outside pixels to flood enclosed holes from), not the whole square.
+    let m = limits::BAND_PX.max(1);
+    let (cx0, cy0) = (rx0.saturating_sub(m), ry0.saturating_sub(m));
+    let (cx1, cy1) = ((rx1 + m).min(w - 1), (ry1 + m).min(h - 1));
+    let (cw, ch) = (cx1 - cx0 + 1, cy1 - cy0 + 1);
+    let mut region: Vec<bool> = (0..cw * ch)
+        .map(|i| inside[(cy0 + i / cw) * w + cx0 + i % cw])
+        .collect();
+    fill_enclosed(&mut region, cw, ch);
+    let band = dilate(&region, cw, ch, limits::BAND_PX);
     // Keep the rectangle tight around the support.
-    let (mut bx0, mut by0, mut bx1, mut by1) = (w, h, 0, 0);
-    for v in 0..h {
-        for u in 0..w {
-            if band[v * w + u] {
+    let (mut bx0, mut by0, mut bx1, mut by1) = (cw, ch, 0, 0);
+    for v in 0..ch {
+        for u in 0..cw {
+            if band[v * cw + u] {
                 bx0 = bx0.min(u);
                 by0 = by0.min(v);
                 bx1 = bx1.max(u);
@@ -178,14 +181,14 @@ pub(crate) fn grow_surface(img: &GrayImage, x: usize, y: usize, half: usize) -> 
     let mut weights = vec![0.0f32; sw * sh];
     for v in 0..sh {
         for u in 0..sw {
-            if band[(v + by0) * w + u + bx0] {
+            if band[(v + by0) * cw + u + bx0] {
                 weights[v * sw + u] = 1.0;
             }
         }
     }
     Some(Support {
-        x0: x0 + bx0,
-        y0: y0 + by0,
+        x0: x0 + cx0 + bx0,
+        y0: y0 + cy0 + by0,
         w: sw,
         h: sh,
         weights,
