@@ -551,10 +551,14 @@ pub fn run(a: MeasureArgs) -> Result<()> {
     // A big points file takes minutes: say so on a terminal while it runs.
     let progress = (points.len() >= 100).then(|| {
         let bar = crate::progress::Bar::new();
-        bar.spin(&format!("measuring {} points", points.len()));
+        bar.measured(&format!("measuring {} points", points.len()));
         bar
     });
-    let mut results = measure_prepared_with(&pair, &rig, points, &opts)?;
+    let mut results = measure_prepared_with(&pair, &rig, points, &opts, &|share| {
+        if let Some(bar) = &progress {
+            bar.set(share);
+        }
+    })?;
     drop(progress);
     if !a.boxes.is_empty() {
         results.extend(
@@ -600,7 +604,7 @@ pub fn measure_prepared(
     opts: &MeasureOptions,
 ) -> Result<(Rig, Vec<Measurement>)> {
     let rig = pair.reporting_rig();
-    let results = measure_prepared_with(pair, &rig, points, opts)?;
+    let results = measure_prepared_with(pair, &rig, points, opts, &|_| {})?;
     Ok((rig, results))
 }
 
@@ -611,6 +615,7 @@ pub fn measure_prepared_with(
     rig: &Rig,
     points: Vec<PointArg>,
     opts: &MeasureOptions,
+    progress: &(dyn Fn(f64) + Sync),
 ) -> Result<Vec<Measurement>> {
     let (w, h) = (pair.left().width(), pair.left().height());
     let pixels: Vec<LeftPx> = points.iter().map(|p| LeftPx::new(p.x, p.y)).collect();
@@ -620,7 +625,7 @@ pub fn measure_prepared_with(
     let mut results = if pixels.is_empty() {
         Vec::new()
     } else {
-        pair.measure_with_rig(rig, &pixels, opts)?
+        pair.measure_with_rig_progress(rig, &pixels, opts, progress)?
     };
     for (m, p) in results.iter_mut().zip(points) {
         m.label = p.label;

@@ -257,34 +257,55 @@ pub fn measure_points(
     points: &[LeftPx],
     opts: &MeasureOptions,
 ) -> Result<Vec<Measurement>> {
+    measure_points_with_progress(left, right, rig, points, opts, &|_| {})
+}
+
+/// [`measure_points`], telling `progress` the share of the work done, 0 to 1, as points
+/// finish (from any thread), so a front end can show how far a long points file has
+/// got. The points are measured in parallel: each is independent of the others once
+/// the dense map is there.
+pub fn measure_points_with_progress(
+    left: &GrayImage,
+    right: &GrayImage,
+    rig: &Rig,
+    points: &[LeftPx],
+    opts: &MeasureOptions,
+    progress: &(dyn Fn(f64) + Sync),
+) -> Result<Vec<Measurement>> {
+    use rayon::prelude::*;
+    use std::sync::atomic::{AtomicUsize, Ordering};
     check_rig_size(left, rig)?;
     let cost = opts.matching.cost;
-    let matches: Vec<PointMatch> = points
-        .iter()
-        .map(|&p| match opts.method {
-            Method::Paper => {
-                let reach =
-                    opts.matching
-                        .max_disp
-                        .unsigned_abs()
-                        .max(opts.matching.min_disp.unsigned_abs()) as usize;
-                let n = opts.matching.window.unwrap_or(PAPER_WINDOW);
-                match_paper(left, right, p, n, reach)
-            }
-            _ => match_point(left, right, p, &opts.matching),
-        })
-        .collect::<Result<_>>()?;
+    // `auto` passes each point twice (its window match, then the decision with the
+    // dense map), the other methods once.
+    let steps = points.len().max(1) * if opts.method == Method::Auto { 2 } else { 1 };
+    let done = AtomicUsize::new(0);
+    let tick = || progress((done.fetch_add(1, Ordering::Relaxed) + 1) as f64 / steps as f64);
     match opts.method {
-        Method::Paper => Ok(points
-            .iter()
-            .zip(matches)
-            .map(|(&p, m)| to_measurement(rig, p, m, true, Matched::Paper))
-            .collect()),
-        Method::Window => Ok(points
-            .iter()
-            .zip(matches)
-            .map(|(&p, m)| to_measurement(rig, p, m, false, Matched::Window(cost)))
-            .collect()),
+        Method::Paper => {
+            let reach = opts
+                .matching
+                .max_disp
+                .unsigned_abs()
+                .max(opts.matching.min_disp.unsigned_abs()) as usize;
+            let n = opts.matching.window.unwrap_or(PAPER_WINDOW);
+            points
+                .par_iter()
+                .map(|&p| {
+                    let m = match_paper(left, right, p, n, reach)?;
+                    tick();
+                    Ok(to_measurement(rig, p, m, true, Matched::Paper))
+                })
+                .collect()
+        }
+        Method::Window => points
+            .par_iter()
+            .map(|&p| {
+                let m = match_point(left, right, p, &opts.matching)?;
+                tick();
+                Ok(to_measurement(rig, p, m, false, Matched::Window(cost)))
+            })
+            .collect(),
         Method::Auto => {
             let max_disp = opts.matching.max_disp.min(left.width() as i32 - 1);
             // A value that checks a window match must be a clear winner of its own.
@@ -294,6 +315,16 @@ pub fn measure_points(
                 uniqueness_pct: limits::DENSE_UNIQUENESS_PCT,
                 ..DenseOptions::default()
             };
+            // Every point's own checks first, so a bad flag fails before the dense map
+            // is paid for.
+            let matches: Vec<PointMatch> = points
+                .par_iter()
+                .map(|&p| {
+                    let m = match_point(left, right, p, &opts.matching);
+                    tick();
+                    m
+                })
+                .collect::<Result<_>>()?;
             let cells = left.width() as u64
                 * left.height() as u64
                 * (max_disp - opts.matching.min_disp + 1) as u64;
@@ -303,19 +334,23 @@ pub fn measure_points(
                 None
             };
             points
-                .iter()
+                .par_iter()
                 .zip(matches)
                 .map(|(&p, m)| {
-                    let dense = match &whole {
-                        Some(map) => dense_at(map, p, 0, 0),
+                    let local;
+                    let map = match &whole {
+                        Some(map) => Some((map, 0, 0)),
                         None => match crop_around(left, right, p, &range) {
-                            Some((l, r, x0, y0, local)) => {
-                                dense_at(&compute_disparity(&l, &r, &local)?, p, x0, y0)
+                            Some((l, r, x0, y0, crop)) => {
+                                local = compute_disparity(&l, &r, &crop)?;
+                                Some((&local, x0, y0))
                             }
                             None => None,
                         },
                     };
-                    Ok(decide(left, right, rig, p, m, dense, cost, &opts.matching))
+                    let out = decide(left, right, rig, p, m, map, cost, &opts.matching);
+                    tick();
+                    Ok(out)
                 })
                 .collect()
         }
@@ -407,6 +442,14 @@ mod limits {
     pub const DENSE_SIGMA_PX: f64 = 0.5;
     /// A dense value this near either end of the searched range is not used, px.
     pub const RANGE_EDGE_PX: f64 = 1.0;
+    /// How far along the row the dense map's neighbours are asked whether a match
+    /// would hide the point, px: past the band a near object's disparity is carried
+    /// beyond its outline, and as wide as the widest occlusion worth finding.
+    pub const HIDDEN_REACH_PX: usize = 64;
+    /// How much faster than one pixel per pixel the disparity must change between a
+    /// point and its neighbour to call the point hidden, px: room for the dense map's
+    /// own subpixel error at both ends.
+    pub const HIDDEN_SLACK_PX: f64 = 1.0;
 }
 
 /// The dense map's value at `p` and its confidence, used only where its neighbourhood
@@ -436,6 +479,58 @@ fn dense_at(map: &DisparityMap, p: LeftPx, x0: usize, y0: usize) -> Option<(f64,
     ((median - centre).abs() <= limits::DENSE_AGREEMENT_PX).then_some((centre, confidence))
 }
 
+/// True when a disparity `d` at `p` contradicts the dense map's neighbours on its row:
+/// a pixel `k` columns to the left whose disparity is smaller than `d` by more than
+/// `k`, or one `k` to the right larger by more than `k`. A visible surface never
+/// changes disparity faster than one pixel per pixel, so either means that `p`, matched
+/// at `d`, would be covered in the right picture: the window has taken the disparity
+/// of a nearer object beside a point that object hides (or the reverse). Windows and
+/// the dense matcher both carry a near object's disparity a few pixels past its
+/// outline; the neighbours beyond that band still say where the point belongs.
+/// Two neighbours in a row must agree, so one stray dense value does not decide.
+fn hidden_at(map: &DisparityMap, p: LeftPx, x0: usize, y0: usize, d: f64) -> bool {
+    let (x, y) = (
+        p.x.round() as isize - x0 as isize,
+        p.y.round() as isize - y0 as isize,
+    );
+    if y < 0 || y as usize >= map.height || x < 0 || x as usize >= map.width {
+        return false;
+    }
+    // The row's value at column `c`: the median of the rows above and below as well,
+    // when at least two of the three are valid.
+    let at = |c: isize| -> Option<f64> {
+        if c < 0 || c as usize >= map.width {
+            return None;
+        }
+        let mut v: Vec<f32> = (-1..=1)
+            .map(|dy| y + dy)
+            .filter(|&r| r >= 0 && (r as usize) < map.height)
+            .map(|r| map.data[r as usize * map.width + c as usize])
+            .filter(|v| v.is_finite())
+            .collect();
+        if v.len() < 2 {
+            return None;
+        }
+        v.sort_by(f32::total_cmp);
+        Some(v[v.len() / 2] as f64)
+    };
+    let reach = limits::HIDDEN_REACH_PX as isize;
+    for side in [-1isize, 1] {
+        let mut run = 0;
+        for k in 1..=reach {
+            let conflict = at(x + side * k).is_some_and(|dn| {
+                let step = if side < 0 { d - dn } else { dn - d };
+                step > k as f64 + limits::HIDDEN_SLACK_PX
+            });
+            run = if conflict { run + 1 } else { 0 };
+            if run >= 2 {
+                return true;
+            }
+        }
+    }
+    false
+}
+
 /// The `auto` decision for one point, between the window match and the dense map.
 #[allow(clippy::too_many_arguments)]
 fn decide(
@@ -444,11 +539,12 @@ fn decide(
     rig: &Rig,
     p: LeftPx,
     mut m: PointMatch,
-    dense: Option<(f64, f64)>,
+    map: Option<(&DisparityMap, usize, usize)>,
     cost: Cost,
     opts: &MatchOptions,
 ) -> Measurement {
     let (min_disp, max_disp) = (opts.min_disp, opts.max_disp);
+    let dense = map.and_then(|(map, x0, y0)| dense_at(map, p, x0, y0));
     let dense_conf = dense.map_or(0.0, |(_, c)| c);
     // A dense value at the edge of the search is no answer: the true disparity may lie
     // beyond it, and the semi-global matcher's best inside the range is then wrong.
@@ -553,6 +649,13 @@ fn decide(
             "the dense map has no reliable value here either".to_string(),
         ),
     };
+    let mut note = note;
+    if let (Status::Ok, Some(d), Some((map, x0, y0))) = (m.status, m.disparity_px, map) {
+        if hidden_at(map, p, x0, y0, d) {
+            m.status = Status::Inconsistent;
+            note = format!("at {d:.2} px the point would lie behind its neighbours in the dense map, so it is likely hidden in the right picture (beside a nearer object)");
+        }
+    }
     let mut out = to_measurement(rig, p, m, false, method);
     if out.note.is_empty() {
         out.note = note;

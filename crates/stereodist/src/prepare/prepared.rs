@@ -15,7 +15,7 @@ use crate::geometry::{mat3_transpose, mat3_vec};
 use crate::image::GrayImage;
 use crate::io::{decode_pair, load_pair, LoadedPair};
 use crate::io::{decode_stereo_photo, load_stereo_photo, SbsLayout, StereoKind};
-use crate::measure::{measure_boxes, measure_points, MeasureOptions, Measurement};
+use crate::measure::{measure_boxes, measure_points_with_progress, MeasureOptions, Measurement};
 use crate::pixel::LeftPx;
 use crate::prepare::RigSpec;
 use crate::rectify::{estimate_alignment, AlignOptions, Alignment};
@@ -520,6 +520,18 @@ impl PreparedPair {
         points: &[LeftPx],
         opts: &MeasureOptions,
     ) -> Result<Vec<Measurement>> {
+        self.measure_with_rig_progress(rig, points, opts, &|_| {})
+    }
+
+    /// [`PreparedPair::measure_with_rig`], telling `progress` the share done, 0 to 1, as
+    /// in [`measure_points_with_progress`].
+    pub fn measure_with_rig_progress(
+        &self,
+        rig: &Rig,
+        points: &[LeftPx],
+        opts: &MeasureOptions,
+        progress: &(dyn Fn(f64) + Sync),
+    ) -> Result<Vec<Measurement>> {
         let (w, h) = (self.left.width(), self.left.height());
         if (rig.width, rig.height) != (w, h) {
             return Err(Error::invalid(
@@ -535,7 +547,7 @@ impl PreparedPair {
         }
         let (ml, mr) = self.matching_pictures();
         if self.rectified.is_none() && self.aligned.is_none() {
-            return measure_points(ml, mr, rig, points, opts);
+            return measure_points_with_progress(ml, mr, rig, points, opts, progress);
         }
         let inside: Vec<LeftPx> =
             match &self.rectified {
@@ -565,7 +577,7 @@ impl PreparedPair {
             (Some(_), Some(_)) => "measured in the rectified pictures, the right one aligned; positions and the 3-D point in the original ones",
             _ => "measured with the right picture aligned; x_right/y_right in the right picture as given",
         };
-        let mut out = measure_points(ml, mr, rig, &inside, opts)?;
+        let mut out = measure_points_with_progress(ml, mr, rig, &inside, opts, progress)?;
         for (m, p) in out.iter_mut().zip(points) {
             m.x = p.x;
             m.y = p.y;
