@@ -546,6 +546,43 @@ pub fn parse_mpo(bytes: &[u8], path: &Path) -> Result<StereoPhoto> {
         )
     })?;
     let tiff = Tiff::new(data, base, path)?;
+    let index = read_mp_index(&tiff)?;
+    let entries = read_mp_entries(&tiff, &index, bytes)?;
+    check_entry_layout(&tiff, &entries, bytes)?;
+    let attributes = read_mp_attributes(&tiff, index.next, &entries, bytes)?;
+    let (l, r) = pick_views(&tiff, &entries, &attributes)?;
+    let (al, ar) = (attributes[l].as_ref(), attributes[r].as_ref());
+    let baseline = al
+        .and_then(MpAttributes::baseline_length)
+        .or_else(|| ar.and_then(MpAttributes::baseline_length));
+    let convergence = al
+        .and_then(MpAttributes::convergence_angle)
+        .or_else(|| ar.and_then(MpAttributes::convergence_angle));
+    Ok(StereoPhoto {
+        left: entries[l].range.clone(),
+        right: entries[r].range.clone(),
+        baseline,
+        convergence,
+        byte_order: tiff.order,
+        version: index.version,
+        entries,
+        attributes,
+        views: (l, r),
+    })
+}
+
+/// What the MP Index IFD says: the version, the image count, the raw entry table and
+/// where the first image's attribute IFD is (0 = none).
+struct MpIndex<'a> {
+    version: Option<String>,
+    count: u32,
+    entry_data: &'a [u8],
+    next: u32,
+}
+
+/// Reads the MP Index IFD and checks that its entry table holds `NumberOfImages`
+/// entries, at least two.
+fn read_mp_index<'a>(tiff: &Tiff<'a>) -> Result<MpIndex<'a>> {
     let (index, next) = tiff.ifd(tiff.first_ifd()?, "MP Index IFD")?;
     let mut version = None;
     let mut count = None;
@@ -582,14 +619,26 @@ pub fn parse_mpo(bytes: &[u8], path: &Path) -> Result<StereoPhoto> {
             "NumberOfImages is {count}, expected at least 2 for a stereo pair"
         )));
     }
+    Ok(MpIndex {
+        version,
+        count,
+        entry_data,
+        next,
+    })
+}
+
+/// Reads the 16-byte entries and places each image in the file, refusing empty
+/// images, misplaced offsets and images past the end of the file.
+fn read_mp_entries(tiff: &Tiff, index: &MpIndex, bytes: &[u8]) -> Result<Vec<MpEntry>> {
+    let base = tiff.base;
     let entry_reader = Tiff {
-        data: entry_data,
+        data: index.entry_data,
         order: tiff.order,
         base,
-        path,
+        path: tiff.path,
     };
-    let mut entries = Vec::with_capacity(count as usize);
-    for k in 0..count as usize {
+    let mut entries = Vec::with_capacity(index.count as usize);
+    for k in 0..index.count as usize {
         let name = format!("MPEntry {}", k + 1);
         let attribute = entry_reader.u32(16 * k, &name)?;
         let size = entry_reader.u32(16 * k + 4, &name)?;
@@ -627,6 +676,11 @@ pub fn parse_mpo(bytes: &[u8], path: &Path) -> Result<StereoPhoto> {
             offset,
         });
     }
+    Ok(entries)
+}
+
+/// Refuses images that overlap or that do not start with a JPEG start-of-image marker.
+fn check_entry_layout(tiff: &Tiff, entries: &[MpEntry], bytes: &[u8]) -> Result<()> {
     let mut by_start: Vec<usize> = (0..entries.len()).collect();
     by_start.sort_by_key(|&i| entries[i].range.start);
     for w in by_start.windows(2) {
@@ -653,8 +707,19 @@ pub fn parse_mpo(bytes: &[u8], path: &Path) -> Result<StereoPhoto> {
             )));
         }
     }
-    // Attributes: the first image's follow its index IFD; the others' are in their own
-    // MPF segments, whose first IFD is the attribute IFD.
+    Ok(())
+}
+
+/// The attributes of every entry: the first image's follow its index IFD (at `next`);
+/// the other disparity images' are in their own MPF segments, whose first IFD is the
+/// attribute IFD.
+fn read_mp_attributes(
+    tiff: &Tiff,
+    next: u32,
+    entries: &[MpEntry],
+    bytes: &[u8],
+) -> Result<Vec<Option<MpAttributes>>> {
+    let path = tiff.path;
     let mut attributes = Vec::with_capacity(entries.len());
     attributes.push(if next != 0 {
         Some(tiff.attributes(next, "MP Attribute IFD of MPEntry 1")?)
@@ -678,6 +743,16 @@ pub fn parse_mpo(bytes: &[u8], path: &Path) -> Result<StereoPhoto> {
         };
         attributes.push(a);
     }
+    Ok(attributes)
+}
+
+/// The left and right views: the first two disparity images, in `MPIndividualNum`
+/// order when every one records it, else in file order; both must be JPEG.
+fn pick_views(
+    tiff: &Tiff,
+    entries: &[MpEntry],
+    attributes: &[Option<MpAttributes>],
+) -> Result<(usize, usize)> {
     let mut views: Vec<usize> = (0..entries.len())
         .filter(|&i| entries[i].type_code() == MP_TYPE_DISPARITY)
         .collect();
@@ -711,24 +786,7 @@ pub fn parse_mpo(bytes: &[u8], path: &Path) -> Result<StereoPhoto> {
             )));
         }
     }
-    let (al, ar) = (attributes[l].as_ref(), attributes[r].as_ref());
-    let baseline = al
-        .and_then(MpAttributes::baseline_length)
-        .or_else(|| ar.and_then(MpAttributes::baseline_length));
-    let convergence = al
-        .and_then(MpAttributes::convergence_angle)
-        .or_else(|| ar.and_then(MpAttributes::convergence_angle));
-    Ok(StereoPhoto {
-        left: entries[l].range.clone(),
-        right: entries[r].range.clone(),
-        baseline,
-        convergence,
-        byte_order: tiff.order,
-        version,
-        entries,
-        attributes,
-        views: (l, r),
-    })
+    Ok((l, r))
 }
 
 /// How the two views share one picture.
