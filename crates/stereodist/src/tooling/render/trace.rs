@@ -305,34 +305,13 @@ pub(super) fn render_camera(scene: &Prepared, opts: &RenderOptions, shot: &Shot)
     let n = opts.supersample;
     let offsets: Vec<f64> = (0..n).map(|i| (i as f64 + 0.5) / n as f64 - 0.5).collect();
     let m = if n > 1 { (4 * n).min(16) } else { 1 };
-    // The "n-rooks" lattice: ray (i, j) at ((i + (j + ½)/m)/m − ½, (j + (i + ½)/m)/m − ½).
-    let fine: Vec<(f64, f64)> = (0..m * m)
-        .map(|k| {
-            let (i, j) = ((k % m) as f64, (k / m) as f64);
-            let mf = m as f64;
-            (
-                (i + (j + 0.5) / mf) / mf - 0.5,
-                (j + (i + 0.5) / mf) / mf - 0.5,
-            )
-        })
-        .collect();
+    let fine = n_rooks(m);
     let mut data = vec![0.0f32; w * h];
     data.par_chunks_mut(w).enumerate().for_each(|(y, row)| {
         let yf = y as f64;
         let cands = cam.row_candidates(yf, w);
-        let corner = |x: f64, y: f64| {
-            let (a, b, _) = cam.ray(x, y);
-            (cam.hit_among(cands.iter().copied(), a, b).0, a, b)
-        };
-        // Surfaces at the pixel corners: an edge that crosses a pixel separates some
-        // of its corners, even when it slips between the n×n rays.
-        let (top, bottom): (Vec<_>, Vec<_>) = if n > 1 {
-            (0..=w)
-                .map(|xc| {
-                    let xcf = xc as f64 - 0.5;
-                    (corner(xcf, yf - 0.5), corner(xcf, yf + 0.5))
-                })
-                .unzip()
+        let (top, bottom) = if n > 1 {
+            corner_hits(&cam, &cands, yf, w)
         } else {
             (Vec::new(), Vec::new())
         };
@@ -342,33 +321,9 @@ pub(super) fn render_camera(scene: &Prepared, opts: &RenderOptions, shot: &Shot)
         let mut near = Vec::with_capacity(cands.len());
         for (x, out) in row.iter_mut().enumerate() {
             let xf = x as f64;
-            // The surfaces this pixel's rays can hit: those whose box meets the box of
-            // its corner rays (padded for the distortion's curvature inside a pixel).
             let pixel_cands: &[u32] = if n > 1 {
                 let c = [top[x], top[x + 1], bottom[x], bottom[x + 1]];
-                let (mut a_lo, mut a_hi, mut b_lo, mut b_hi) = (
-                    f64::INFINITY,
-                    f64::NEG_INFINITY,
-                    f64::INFINITY,
-                    f64::NEG_INFINITY,
-                );
-                for &(_, a, b) in &c {
-                    a_lo = a_lo.min(a);
-                    a_hi = a_hi.max(a);
-                    b_lo = b_lo.min(b);
-                    b_hi = b_hi.max(b);
-                }
-                let pad = 1e-9 * (1.0 + a_lo.abs().max(a_hi.abs()).max(b_lo.abs()).max(b_hi.abs()))
-                    + cam.k1.abs() / (cam.f * cam.f);
-                near.clear();
-                near.extend(cands.iter().copied().filter(|&i| {
-                    cam.facing[i as usize].bbox.is_none_or(|bb| {
-                        bb[1] >= a_lo - pad
-                            && bb[0] <= a_hi + pad
-                            && bb[3] >= b_lo - pad
-                            && bb[2] <= b_hi + pad
-                    })
-                }));
+                near_corner_rays(&cam, &cands, &c, &mut near);
                 &near
             } else {
                 &cands
@@ -391,27 +346,8 @@ pub(super) fn render_camera(scene: &Prepared, opts: &RenderOptions, shot: &Shot)
                 }
             }
             let value = if mixed && m > n {
-                // Runs of rays on one surface are shaded together, as below.
-                let mut total = 0.0f32;
-                let mut run = 0;
-                let mut run_id = NO_SURFACE;
-                for &(ox, oy) in &fine {
-                    let (a, b, mag) = cam.ray(xf + ox, yf + oy);
-                    let (id, z) = cam.hit_among(pixel_cands.iter().copied(), a, b);
-                    if run > 0 && (id != run_id || run == MAX_RAYS) {
-                        total += cam.shade_run(run_id, &samples[..run], &mut scratch);
-                        run = 0;
-                    }
-                    run_id = id;
-                    samples[run] = if id == NO_SURFACE {
-                        Sample::default()
-                    } else {
-                        cam.sample(id, a, b, z, mag)
-                    };
-                    run += 1;
-                }
-                total += cam.shade_run(run_id, &samples[..run], &mut scratch);
-                total / (m * m) as f32
+                let at = (xf, yf);
+                shade_fine(&cam, &fine, at, pixel_cands, &mut samples, &mut scratch)
             } else if id0 == NO_SURFACE {
                 scene.background
             } else {
@@ -423,21 +359,115 @@ pub(super) fn render_camera(scene: &Prepared, opts: &RenderOptions, shot: &Shot)
             *out = value * shot.gain + shot.bias;
         }
         if opts.noise_sigma > 0.0 {
-            // Pixels (2j, 2j + 1) of a row share one Box–Muller draw.
-            let first_pair = (y * w.div_ceil(2)) as u64;
-            for (j, pair) in row.chunks_mut(2).enumerate() {
-                let (g0, g1) = gaussian_pair(opts.seed, shot.stream, first_pair + j as u64);
-                pair[0] += (opts.noise_sigma * g0) as f32;
-                if let Some(p) = pair.get_mut(1) {
-                    *p += (opts.noise_sigma * g1) as f32;
-                }
-            }
+            add_row_noise(row, y, opts, shot);
         }
         for g in row.iter_mut() {
             *g = g.clamp(0.0, 255.0);
         }
     });
     GrayImage::from_vec(w, h, data).expect("the buffer has w·h values")
+}
+
+/// The "n-rooks" lattice of m×m rays: ray (i, j) at
+/// ((i + (j + ½)/m)/m − ½, (j + (i + ½)/m)/m − ½).
+fn n_rooks(m: usize) -> Vec<(f64, f64)> {
+    (0..m * m)
+        .map(|k| {
+            let (i, j) = ((k % m) as f64, (k / m) as f64);
+            let mf = m as f64;
+            (
+                (i + (j + 0.5) / mf) / mf - 0.5,
+                (j + (i + 0.5) / mf) / mf - 0.5,
+            )
+        })
+        .collect()
+}
+
+/// A surface and its ray's direction.
+type CornerHit = (u32, f64, f64);
+
+/// The surfaces at the pixel corners above and below row `yf`: an edge that crosses a
+/// pixel separates some of its corners, even when it slips between the n×n rays.
+fn corner_hits(cam: &Camera, cands: &[u32], yf: f64, w: usize) -> (Vec<CornerHit>, Vec<CornerHit>) {
+    let corner = |x: f64, y: f64| {
+        let (a, b, _) = cam.ray(x, y);
+        (cam.hit_among(cands.iter().copied(), a, b).0, a, b)
+    };
+    (0..=w)
+        .map(|xc| {
+            let xcf = xc as f64 - 0.5;
+            (corner(xcf, yf - 0.5), corner(xcf, yf + 0.5))
+        })
+        .unzip()
+}
+
+/// Fills `near` with the surfaces a pixel's rays can hit: those whose box meets the box
+/// of its corner rays (padded for the distortion's curvature inside a pixel).
+fn near_corner_rays(cam: &Camera, cands: &[u32], corners: &[CornerHit; 4], near: &mut Vec<u32>) {
+    let (mut a_lo, mut a_hi, mut b_lo, mut b_hi) = (
+        f64::INFINITY,
+        f64::NEG_INFINITY,
+        f64::INFINITY,
+        f64::NEG_INFINITY,
+    );
+    for &(_, a, b) in corners {
+        a_lo = a_lo.min(a);
+        a_hi = a_hi.max(a);
+        b_lo = b_lo.min(b);
+        b_hi = b_hi.max(b);
+    }
+    let pad = 1e-9 * (1.0 + a_lo.abs().max(a_hi.abs()).max(b_lo.abs()).max(b_hi.abs()))
+        + cam.k1.abs() / (cam.f * cam.f);
+    near.clear();
+    near.extend(cands.iter().copied().filter(|&i| {
+        cam.facing[i as usize].bbox.is_none_or(|bb| {
+            bb[1] >= a_lo - pad && bb[0] <= a_hi + pad && bb[3] >= b_lo - pad && bb[2] <= b_hi + pad
+        })
+    }));
+}
+
+/// A pixel that straddles an edge, shaded on the fine lattice: runs of rays on one
+/// surface are shaded together.
+fn shade_fine(
+    cam: &Camera,
+    fine: &[(f64, f64)],
+    (xf, yf): (f64, f64),
+    pixel_cands: &[u32],
+    samples: &mut [Sample; MAX_RAYS],
+    scratch: &mut Scratch,
+) -> f32 {
+    let mut total = 0.0f32;
+    let mut run = 0;
+    let mut run_id = NO_SURFACE;
+    for &(ox, oy) in fine {
+        let (a, b, mag) = cam.ray(xf + ox, yf + oy);
+        let (id, z) = cam.hit_among(pixel_cands.iter().copied(), a, b);
+        if run > 0 && (id != run_id || run == MAX_RAYS) {
+            total += cam.shade_run(run_id, &samples[..run], scratch);
+            run = 0;
+        }
+        run_id = id;
+        samples[run] = if id == NO_SURFACE {
+            Sample::default()
+        } else {
+            cam.sample(id, a, b, z, mag)
+        };
+        run += 1;
+    }
+    total += cam.shade_run(run_id, &samples[..run], scratch);
+    total / fine.len() as f32
+}
+
+/// Adds row `y`'s sensor noise: pixels (2j, 2j + 1) of a row share one Box–Muller draw.
+fn add_row_noise(row: &mut [f32], y: usize, opts: &RenderOptions, shot: &Shot) {
+    let first_pair = (y * opts.width.div_ceil(2)) as u64;
+    for (j, pair) in row.chunks_mut(2).enumerate() {
+        let (g0, g1) = gaussian_pair(opts.seed, shot.stream, first_pair + j as u64);
+        pair[0] += (opts.noise_sigma * g0) as f32;
+        if let Some(p) = pair.get_mut(1) {
+            *p += (opts.noise_sigma * g1) as f32;
+        }
+    }
 }
 
 /// The left-referenced truth: disparity, depth and occlusion through each left pixel
