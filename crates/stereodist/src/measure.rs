@@ -520,28 +520,7 @@ fn decide(
                 Status::Border | Status::Inconsistent | Status::OutOfRange
             ) && (status != Status::LowTexture || refine_at(left, right, p, ds).is_some()) =>
         {
-            let (d, sigma, window, quality) = refine_at(left, right, p, ds).unwrap_or((
-                ds,
-                limits::DENSE_SIGMA_PX,
-                m.window,
-                0.5,
-            ));
-            m = PointMatch {
-                status: if d + rig.doffs() > 0.0 {
-                    Status::Ok
-                } else {
-                    Status::Infinite
-                },
-                right: Some(RightPx::new(p.x - d, p.y)),
-                vertical_offset_px: 0.0,
-                disparity_px: Some(d),
-                disparity_sigma_px: Some(sigma),
-                confidence: (quality * dense_conf).sqrt().clamp(0.0, 1.0),
-                window,
-                curve: m.curve,
-                curve_min_disp: m.curve_min_disp,
-                surface: false,
-            };
+            m = dense_fit(left, right, rig, p, ds, m, dense_conf);
             (
                 Matched::DenseFit,
                 format!("the window match alone was {}; the dense map's value, refined by the window's fit, is used", status.name()),
@@ -560,6 +539,38 @@ fn decide(
         out.note = format!("{}; {note}", out.note);
     }
     out
+}
+
+/// The point's match taken from the dense map's value `ds` (of confidence
+/// `dense_conf`), refined by the window's fit where it can be; the window match `m`
+/// gives its cost curve (and its window size when there is no fit).
+fn dense_fit(
+    left: &GrayImage,
+    right: &GrayImage,
+    rig: &Rig,
+    p: LeftPx,
+    ds: f64,
+    m: PointMatch,
+    dense_conf: f64,
+) -> PointMatch {
+    let (d, sigma, window, quality) =
+        refine_at(left, right, p, ds).unwrap_or((ds, limits::DENSE_SIGMA_PX, m.window, 0.5));
+    PointMatch {
+        status: if d + rig.doffs() > 0.0 {
+            Status::Ok
+        } else {
+            Status::Infinite
+        },
+        right: Some(RightPx::new(p.x - d, p.y)),
+        vertical_offset_px: 0.0,
+        disparity_px: Some(d),
+        disparity_sigma_px: Some(sigma),
+        confidence: (quality * dense_conf).sqrt().clamp(0.0, 1.0),
+        window,
+        curve: m.curve,
+        curve_min_disp: m.curve_min_disp,
+        surface: false,
+    }
 }
 
 /// True when the surface grown from `p` matches, `ok`, within the agreement of the

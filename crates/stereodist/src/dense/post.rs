@@ -334,20 +334,7 @@ pub(crate) fn fill_surfaces(map: &mut DisparityMap, img: &[u8]) {
     if img.len() != w * h || w < 3 || h < 3 {
         return;
     }
-    // Plain pixels: 3×3 range, as a row-wise min/max of the column min/max.
-    let mut plain = vec![false; w * h];
-    for y in 1..h - 1 {
-        for x in 1..w - 1 {
-            let (mut lo, mut hi) = (255u8, 0u8);
-            for yy in y - 1..=y + 1 {
-                for &v in &img[yy * w + x - 1..yy * w + x + 2] {
-                    lo = lo.min(v);
-                    hi = hi.max(v);
-                }
-            }
-            plain[y * w + x] = hi - lo <= PLAIN_RANGE;
-        }
-    }
+    let plain = plain_pixels(img, w, h);
     let mut seen = vec![false; w * h];
     let mut region: Vec<u32> = Vec::new();
     let mut rim: Vec<u32> = Vec::new();
@@ -397,34 +384,10 @@ pub(crate) fn fill_surfaces(map: &mut DisparityMap, img: &[u8]) {
         }
         rim.sort_unstable();
         rim.dedup();
-        let Some(mut plane) = fit_plane(&rim, &map.data, w) else {
+        let Some(plane) = rim_plane(&rim, &map.data, w) else {
             continue;
         };
         let at = |p: &[f64; 3], i: usize| p[0] * (i % w) as f64 + p[1] * (i / w) as f64 + p[2];
-        let mut ok = true;
-        for tol in [3.0 * RIM_TOL_PX, RIM_TOL_PX] {
-            let inl: Vec<u32> = rim
-                .iter()
-                .copied()
-                .filter(|&i| (map.data[i as usize] as f64 - at(&plane, i as usize)).abs() <= tol)
-                .collect();
-            match fit_plane(&inl, &map.data, w) {
-                Some(p) if inl.len() >= 12 => plane = p,
-                _ => {
-                    ok = false;
-                    break;
-                }
-            }
-        }
-        let inliers = rim
-            .iter()
-            .filter(|&&i| {
-                (map.data[i as usize] as f64 - at(&plane, i as usize)).abs() <= RIM_TOL_PX
-            })
-            .count();
-        if !ok || (inliers as f64) < RIM_INLIERS * rim.len() as f64 {
-            continue;
-        }
         for &i in &region {
             let i = i as usize;
             let d = at(&plane, i);
@@ -434,6 +397,53 @@ pub(crate) fn fill_surfaces(map: &mut DisparityMap, img: &[u8]) {
             }
         }
     }
+}
+
+/// Plain pixels: those whose 3×3 neighbourhood spans at most [`PLAIN_RANGE`] grey
+/// levels (the picture's border is never plain).
+fn plain_pixels(img: &[u8], w: usize, h: usize) -> Vec<bool> {
+    let mut plain = vec![false; w * h];
+    for y in 1..h - 1 {
+        for x in 1..w - 1 {
+            let (mut lo, mut hi) = (255u8, 0u8);
+            for yy in y - 1..=y + 1 {
+                for &v in &img[yy * w + x - 1..yy * w + x + 2] {
+                    lo = lo.min(v);
+                    hi = hi.max(v);
+                }
+            }
+            plain[y * w + x] = hi - lo <= PLAIN_RANGE;
+        }
+    }
+    plain
+}
+
+/// The plane of a region's valid rim, fitted to all of it and refitted twice to its
+/// inliers (within 3 × then 1 × [`RIM_TOL_PX`]), or `None` when the rim does not lie on
+/// one plane: too few inliers to refit, or fewer than [`RIM_INLIERS`] of it within
+/// [`RIM_TOL_PX`].
+fn rim_plane(rim: &[u32], data: &[f32], w: usize) -> Option<[f64; 3]> {
+    let mut plane = fit_plane(rim, data, w)?;
+    let at = |p: &[f64; 3], i: usize| p[0] * (i % w) as f64 + p[1] * (i / w) as f64 + p[2];
+    for tol in [3.0 * RIM_TOL_PX, RIM_TOL_PX] {
+        let inl: Vec<u32> = rim
+            .iter()
+            .copied()
+            .filter(|&i| (data[i as usize] as f64 - at(&plane, i as usize)).abs() <= tol)
+            .collect();
+        match fit_plane(&inl, data, w) {
+            Some(p) if inl.len() >= 12 => plane = p,
+            _ => return None,
+        }
+    }
+    let inliers = rim
+        .iter()
+        .filter(|&&i| (data[i as usize] as f64 - at(&plane, i as usize)).abs() <= RIM_TOL_PX)
+        .count();
+    if (inliers as f64) < RIM_INLIERS * rim.len() as f64 {
+        return None;
+    }
+    Some(plane)
 }
 
 /// Least-squares plane `d = a·x + b·y + c` through the pixels `idx` of `data`

@@ -681,61 +681,25 @@ fn match_window(
     let c1_vertex = vertex_value(&rs.curve, best);
 
     // Subpixel: the fit that suits the cost, then (optionally) an intensity fit.
-    let frac = if best > 0 && best + 1 < n {
-        let (cm, c0, cp) = (rs.curve[best - 1] as f64, c1, rs.curve[best + 1] as f64);
-        match opts.cost {
-            Cost::Ssd | Cost::Zncc => parabola(cm, c0, cp),
-            Cost::Sad | Cost::Census => equiangular(cm, c0, cp),
-        }
-    } else {
-        0.0
-    };
+    let frac = subpixel_offset(&rs.curve, best, opts.cost);
     let yr = (yi + rs.dy) as usize;
-    let mut disparity = d_int as f64 + frac;
-    let mut sigma = 0.5;
-    let mut quality = (1.0 - c1).clamp(0.0, 1.0);
-    if let Some(fit) = fit_shift(left, right, x, y, yr, h, disparity, &probe.weights) {
-        if opts.refine && (fit.disparity - disparity).abs() <= 1.0 {
-            disparity = fit.disparity;
-        }
-        sigma = fit.sigma.hypot(limits::SIGMA_FLOOR_PX);
-        quality = fit.correlation;
-    }
+    let coarse = d_int as f64 + frac;
+    let fit = fit_shift(left, right, x, y, yr, h, coarse, &probe.weights);
+    let (disparity, sigma, quality) = ShiftFit::refine(fit, coarse, c1, opts.refine);
     // Back-match from the right window into the left picture, with the right
     // window's own support weights.
-    let xr_int = xi - d_int;
-    let consistent =
-        if let Some((back_lo, back_hi)) = back_range(xr_int, hi, width, d_lo, opts.max_disp) {
-            let mut back = Vec::new();
-            let nb = (back_hi - back_lo + 1) as usize;
-            let wr = support_weights(right, xr_int as usize, yr, h);
-            strip_costs(
-                opts.cost,
-                right,
-                xr_int as usize,
-                yr,
-                left,
-                y,
-                (xr_int + back_lo) as usize,
-                nb,
-                h,
-                Some(&wr),
-                &mut back,
-            );
-            let d_back = back_lo + argmin(&back) as i32;
-            (d_back - d_int).abs() <= limits::LR_TOLERANCE_PX
-        } else {
-            false
-        };
+    let back = BackMatch {
+        xr: xi - d_int,
+        yr,
+        y,
+        h,
+        d_lo,
+    };
+    let consistent = back.agrees(left, right, d_int, opts);
 
     let at_edge = best == 0 || best + 1 == n;
     let ambiguous = unique < limits::MIN_UNIQUENESS || c2 - c1_vertex < limits::ABS_MARGIN;
-    let support: f64 = {
-        let (s1, s2) = probe.weights.iter().fold((0.0f64, 0.0f64), |(a, b), &k| {
-            (a + k as f64, b + (k as f64) * (k as f64))
-        });
-        s1 * s1 / s2.max(1e-30)
-    };
+    let support = effective_support(&probe.weights);
     let status = if texture_std < limits::MIN_TEXTURE_STD || support < limits::MIN_SUPPORT_PX {
         Status::LowTexture
     } else if at_edge {
@@ -765,6 +729,73 @@ fn match_window(
         curve_min_disp: rs.d_lo,
         surface: false,
     }
+}
+
+/// The subpixel offset of the curve's minimum at `best`: the fit that suits the cost
+/// (0 at the ends of the curve).
+fn subpixel_offset(curve: &[f32], best: usize, cost: Cost) -> f64 {
+    if best > 0 && best + 1 < curve.len() {
+        let (cm, c0, cp) = (
+            curve[best - 1] as f64,
+            curve[best] as f64,
+            curve[best + 1] as f64,
+        );
+        match cost {
+            Cost::Ssd | Cost::Zncc => parabola(cm, c0, cp),
+            Cost::Sad | Cost::Census => equiangular(cm, c0, cp),
+        }
+    } else {
+        0.0
+    }
+}
+
+/// The back-match of a match: from the right window at (`xr`, `yr`) into the left
+/// picture's row `y`, searching disparities from `d_lo`.
+struct BackMatch {
+    xr: i32,
+    yr: usize,
+    y: usize,
+    h: usize,
+    d_lo: i32,
+}
+
+impl BackMatch {
+    /// Whether the right window, with its own support weights, finds its way back to
+    /// within the left-right tolerance of `d_int`.
+    fn agrees(&self, left: &GrayImage, right: &GrayImage, d_int: i32, opts: &MatchOptions) -> bool {
+        let (xr, h) = (self.xr, self.h);
+        let width = left.width() as i32;
+        let Some((back_lo, back_hi)) = back_range(xr, h as i32, width, self.d_lo, opts.max_disp)
+        else {
+            return false;
+        };
+        let mut back = Vec::new();
+        let nb = (back_hi - back_lo + 1) as usize;
+        let wr = support_weights(right, xr as usize, self.yr, h);
+        strip_costs(
+            opts.cost,
+            right,
+            xr as usize,
+            self.yr,
+            left,
+            self.y,
+            (xr + back_lo) as usize,
+            nb,
+            h,
+            Some(&wr),
+            &mut back,
+        );
+        let d_back = back_lo + argmin(&back) as i32;
+        (d_back - d_int).abs() <= limits::LR_TOLERANCE_PX
+    }
+}
+
+/// The number of pixels the support weights amount to: (Σk)² / Σk².
+fn effective_support(weights: &[f32]) -> f64 {
+    let (s1, s2) = weights.iter().fold((0.0f64, 0.0f64), |(a, b), &k| {
+        (a + k as f64, b + (k as f64) * (k as f64))
+    });
+    s1 * s1 / s2.max(1e-30)
 }
 
 /// Standard deviation of the window's grey levels under the support weights: the
@@ -813,6 +844,28 @@ struct ShiftFit {
     sse: f64,
 }
 
+impl ShiftFit {
+    /// The disparity, its σ and the match quality from the intensity fit, when there is
+    /// one (its disparity taken only with `refine` and within 1 px of the cost curve's
+    /// `coarse` one); else the curve's, with σ 0.5 px and the quality of its minimum
+    /// cost `c1`.
+    fn refine(fit: Option<ShiftFit>, coarse: f64, c1: f64, refine: bool) -> (f64, f64, f64) {
+        let Some(fit) = fit else {
+            return (coarse, 0.5, (1.0 - c1).clamp(0.0, 1.0));
+        };
+        let disparity = if refine && (fit.disparity - coarse).abs() <= 1.0 {
+            fit.disparity
+        } else {
+            coarse
+        };
+        (
+            disparity,
+            fit.sigma.hypot(limits::SIGMA_FLOOR_PX),
+            fit.correlation,
+        )
+    }
+}
+
 /// Keys' cubic convolution (a = −0.5) at fractional `x` of a row: value and derivative.
 /// [`fit_shift`] applies the same taps to whole rows at once; this checks them.
 #[cfg(test)]
@@ -850,6 +903,69 @@ pub(crate) fn cubic_taps(t: f64) -> ([f64; 4], [f64; 4]) {
     )
 }
 
+/// The weights' sum and the left window's weighted sum of squared deviations (floored
+/// at 1e-9), which do not change between [`fit_shift`]'s iterations.
+fn left_moments(left: &GrayImage, x: usize, y: usize, h: usize, weights: &[f32]) -> (f64, f64) {
+    let w = 2 * h + 1;
+    let (mut total, mut sl, mut sl2) = (0.0f64, 0.0f64, 0.0f64);
+    for v in 0..w {
+        let lrow = &left.row(y + v - h)[x - h..=x + h];
+        for (u, &l) in lrow.iter().enumerate() {
+            let k = weights[v * w + u] as f64;
+            let l = l as f64;
+            total += k;
+            sl += k * l;
+            sl2 += k * l * l;
+        }
+    }
+    (total, (sl2 - sl * sl / total).max(1e-9))
+}
+
+/// One window row of [`fit_shift`]: the weights, the left grey levels and the
+/// interpolated right row's values and slopes.
+struct ShiftRow<'a> {
+    ks: &'a [f32],
+    left: &'a [f32],
+    value: &'a [f64],
+    slope: &'a [f64],
+}
+
+impl ShiftRow<'_> {
+    /// Adds the row's terms to the normal equations (upper triangle of `jtj`) of the
+    /// model `g·R + o`, and its squared residuals to `sse`, term by term (so the sums
+    /// run in the same order as one loop over the window).
+    #[inline]
+    #[allow(clippy::needless_range_loop)]
+    fn accumulate(
+        &self,
+        g: f64,
+        o: f64,
+        jtj: &mut [[f64; 3]; 3],
+        jtr: &mut [f64; 3],
+        sse: &mut f64,
+    ) {
+        for u in 0..self.ks.len() {
+            let k = self.ks[u] as f64;
+            let l = self.left[u] as f64;
+            let (rv, rd) = (self.value[u], self.slope[u]);
+            let res = l - (g * rv + o);
+            // ∂(g·R(x − d) + o)/∂(d, g, o)
+            let j0 = -g * rd;
+            let (kj0, krv) = (k * j0, k * rv);
+            jtr[0] += kj0 * res;
+            jtr[1] += krv * res;
+            jtr[2] += k * res;
+            jtj[0][0] += kj0 * j0;
+            jtj[0][1] += kj0 * rv;
+            jtj[0][2] += kj0;
+            jtj[1][1] += krv * rv;
+            jtj[1][2] += krv;
+            jtj[2][2] += k;
+            *sse += k * res * res;
+        }
+    }
+}
+
 /// Fits `left(x + u, y + v) ≈ g · right(x + u − d, yr + v) + o` over the window by
 /// weighted Gauss–Newton in `(d, g, o)`, with the right picture interpolated by cubic
 /// convolution. Fitting the intensities instead of a parabola through three costs
@@ -871,20 +987,7 @@ fn fit_shift(
     let w = 2 * h + 1;
     let width = right.width() as f64;
     let mut theta = [d0, 1.0, 0.0];
-    // The weights' sum and the left window's weighted moments, which do not change
-    // between iterations.
-    let (mut total, mut sl, mut sl2) = (0.0f64, 0.0f64, 0.0f64);
-    for v in 0..w {
-        let lrow = &left.row(y + v - h)[x - h..=x + h];
-        for (u, &l) in lrow.iter().enumerate() {
-            let k = weights[v * w + u] as f64;
-            let l = l as f64;
-            total += k;
-            sl += k * l;
-            sl2 += k * l * l;
-        }
-    }
-    let sst = (sl2 - sl * sl / total).max(1e-9);
+    let (total, sst) = left_moments(left, x, y, h, weights);
     let mut rv = vec![0.0f64; w];
     let mut rd = vec![0.0f64; w];
     let mut last = None;
@@ -914,25 +1017,13 @@ fn fit_shift(
                 rd[u] = cd[0] * p0 + cd[1] * p1 + cd[2] * p2 + cd[3] * p3;
             }
             let ks = &weights[v * w..(v + 1) * w];
-            for u in 0..w {
-                let k = ks[u] as f64;
-                let l = lrow[u] as f64;
-                let (rv, rd) = (rv[u], rd[u]);
-                let res = l - (g * rv + o);
-                // ∂(g·R(x − d) + o)/∂(d, g, o)
-                let j0 = -g * rd;
-                let (kj0, krv) = (k * j0, k * rv);
-                jtr[0] += kj0 * res;
-                jtr[1] += krv * res;
-                jtr[2] += k * res;
-                jtj[0][0] += kj0 * j0;
-                jtj[0][1] += kj0 * rv;
-                jtj[0][2] += kj0;
-                jtj[1][1] += krv * rv;
-                jtj[1][2] += krv;
-                jtj[2][2] += k;
-                sse += k * res * res;
-            }
+            let row = ShiftRow {
+                ks,
+                left: lrow,
+                value: &rv,
+                slope: &rd,
+            };
+            row.accumulate(g, o, &mut jtj, &mut jtr, &mut sse);
         }
         for a in 0..P {
             for b in 0..a {

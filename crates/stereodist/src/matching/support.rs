@@ -399,19 +399,8 @@ fn robust_fit(px: &[Px], s: &Support, right: &GrayImage, dy: i32, d0: f64) -> Op
         // hold noise, the outline the background it mixes with), and a variance from
         // their mean would be set by the flat pixels that carry no information.
         let row0 = solve(jtj, [1.0, 0.0, 0.0])?;
-        let mut var_d = 0.0;
-        for a in 0..3 {
-            for b in 0..3 {
-                var_d += row0[a] * meat[a][b] * row0[b];
-            }
-        }
-        let var_a = {
-            let m = px.iter().map(|p| p.k as f64 * p.a as f64).sum::<f64>() / wall;
-            px.iter()
-                .map(|p| p.k as f64 * (p.a as f64 - m).powi(2))
-                .sum::<f64>()
-                .max(1e-9)
-        };
+        let var_d = quadratic_form(&row0, &meat);
+        let var_a = left_spread(px, wall);
         last = Some(Fit {
             disparity: d,
             // Neighbouring residuals are not independent (the lens and the
@@ -426,21 +415,8 @@ fn robust_fit(px: &[Px], s: &Support, right: &GrayImage, dy: i32, d0: f64) -> Op
         if !theta.iter().all(|t| t.is_finite()) || theta[1] <= 0.0 || (theta[0] - d0).abs() > 2.0 {
             return None;
         }
-        // Tukey's biweight on the residuals, scaled by their median absolute value;
-        // the scale never drops below the noise of 8-bit pictures.
         if it >= 1 {
-            let mut a: Vec<f64> = res.iter().map(|r| r.abs()).collect();
-            let mid = a.len() / 2;
-            a.select_nth_unstable_by(mid, f64::total_cmp);
-            let c = 4.685 * (a[mid] * 1.4826).max(1.0);
-            for (rw, r) in robust.iter_mut().zip(&res) {
-                let t = r / c;
-                *rw = if t.abs() < 1.0 {
-                    (1.0 - t * t).powi(2)
-                } else {
-                    0.0
-                };
-            }
+            tukey_weights(&res, &mut robust);
         }
         if it >= 3 && step[0].abs() < 1e-3 {
             break;
@@ -449,6 +425,106 @@ fn robust_fit(px: &[Px], s: &Support, right: &GrayImage, dy: i32, d0: f64) -> Op
     let mut f = last?;
     f.disparity = theta[0];
     Some(f)
+}
+
+/// `vᵀ M v`.
+fn quadratic_form(v: &[f64; 3], m: &[[f64; 3]; 3]) -> f64 {
+    let mut q = 0.0;
+    for a in 0..3 {
+        for b in 0..3 {
+            q += v[a] * m[a][b] * v[b];
+        }
+    }
+    q
+}
+
+/// The weighted sum of squared deviations of the support's left grey levels (weights
+/// summing to `wall`), floored at 1e-9.
+fn left_spread(px: &[Px], wall: f64) -> f64 {
+    let m = px.iter().map(|p| p.k as f64 * p.a as f64).sum::<f64>() / wall;
+    px.iter()
+        .map(|p| p.k as f64 * (p.a as f64 - m).powi(2))
+        .sum::<f64>()
+        .max(1e-9)
+}
+
+/// Tukey's biweight on the residuals, scaled by their median absolute value; the scale
+/// never drops below the noise of 8-bit pictures.
+fn tukey_weights(res: &[f64], robust: &mut [f64]) {
+    let mut a: Vec<f64> = res.iter().map(|r| r.abs()).collect();
+    let mid = a.len() / 2;
+    a.select_nth_unstable_by(mid, f64::total_cmp);
+    let c = 4.685 * (a[mid] * 1.4826).max(1.0);
+    for (rw, r) in robust.iter_mut().zip(res) {
+        let t = r / c;
+        *rw = if t.abs() < 1.0 {
+            (1.0 - t * t).powi(2)
+        } else {
+            0.0
+        };
+    }
+}
+
+/// The support's pixels of non-zero weight, with their left grey levels.
+fn support_pixels(left: &GrayImage, s: &Support) -> Vec<Px> {
+    (0..s.w * s.h)
+        .filter(|&i| s.weights[i] > 0.0)
+        .map(|i| Px {
+            u: i % s.w,
+            v: i / s.w,
+            k: s.weights[i],
+            a: left.get(s.x0 + i % s.w, s.y0 + i / s.w),
+        })
+        .collect()
+}
+
+/// What locates the support: the weighted mean square of its horizontal gradients
+/// (pixels on the picture's border left out).
+fn edge_energy(left: &GrayImage, s: &Support, px: &[Px]) -> f64 {
+    let (mut e, mut t) = (0.0f64, 0.0f64);
+    for p in px {
+        let (x, y) = (s.x0 + p.u, s.y0 + p.v);
+        if x == 0 || y == 0 || x + 1 >= left.width() || y + 1 >= left.height() {
+            continue;
+        }
+        let gx = (left.get(x + 1, y) - left.get(x - 1, y)) as f64 / 2.0;
+        e += p.k as f64 * gx * gx;
+        t += p.k as f64;
+    }
+    e / t.max(1.0)
+}
+
+/// The cost curve over `d_lo..=d_hi` of the best row offset and that offset: the
+/// aligned row in full, the others around its best only, and one of them only when it
+/// beats the aligned row's minimum by 20 %.
+fn best_row(
+    px: &[Px],
+    s: &Support,
+    right: &GrayImage,
+    dys: &[i32],
+    d_lo: i32,
+    d_hi: i32,
+) -> (Vec<f32>, i32) {
+    let dy0 = if dys.contains(&0) { 0 } else { dys[0] };
+    let curve = costs(px, s, right, dy0, d_lo, d_hi);
+    let mut dy_best = dy0;
+    let best0 = argmin(&curve);
+    let c0 = curve[best0];
+    let d0 = d_lo + best0 as i32;
+    let (lo, hi) = ((d0 - 3).max(d_lo), (d0 + 3).min(d_hi));
+    let mut best_cost = c0 * 0.8;
+    for &dy in dys.iter().filter(|&&dy| dy != dy0) {
+        let c = costs(px, s, right, dy, lo, hi);
+        let m = c[argmin(&c)];
+        if m < best_cost {
+            best_cost = m;
+            dy_best = dy;
+        }
+    }
+    if dy_best != dy0 {
+        return (costs(px, s, right, dy_best, d_lo, d_hi), dy_best);
+    }
+    (curve, dy_best)
 }
 
 /// Matches a support: ZNCC over the disparities of `opts` and the rows within its
@@ -479,49 +555,9 @@ pub(crate) fn match_support(
     if dys.is_empty() {
         return PointMatch::border(side);
     }
-    let px: Vec<Px> = (0..s.w * s.h)
-        .filter(|&i| s.weights[i] > 0.0)
-        .map(|i| Px {
-            u: i % s.w,
-            v: i / s.w,
-            k: s.weights[i],
-            a: left.get(s.x0 + i % s.w, s.y0 + i / s.w),
-        })
-        .collect();
-    // What locates the support: its gradients.
-    let energy = {
-        let (mut e, mut t) = (0.0f64, 0.0f64);
-        for p in &px {
-            let (x, y) = (s.x0 + p.u, s.y0 + p.v);
-            if x == 0 || y == 0 || x + 1 >= left.width() || y + 1 >= left.height() {
-                continue;
-            }
-            let gx = (left.get(x + 1, y) - left.get(x - 1, y)) as f64 / 2.0;
-            e += p.k as f64 * gx * gx;
-            t += p.k as f64;
-        }
-        e / t.max(1.0)
-    };
-    // The aligned row in full; the others around its best only, unless they beat it.
-    let dy0 = if dys.contains(&0) { 0 } else { dys[0] };
-    let mut curve = costs(&px, s, right, dy0, d_lo, d_hi);
-    let mut dy_best = dy0;
-    let best0 = argmin(&curve);
-    let c0 = curve[best0];
-    let d0 = d_lo + best0 as i32;
-    let (lo, hi) = ((d0 - 3).max(d_lo), (d0 + 3).min(d_hi));
-    let mut best_cost = c0 * 0.8;
-    for &dy in dys.iter().filter(|&&dy| dy != dy0) {
-        let c = costs(&px, s, right, dy, lo, hi);
-        let m = c[argmin(&c)];
-        if m < best_cost {
-            best_cost = m;
-            dy_best = dy;
-        }
-    }
-    if dy_best != dy0 {
-        curve = costs(&px, s, right, dy_best, d_lo, d_hi);
-    }
+    let px = support_pixels(left, s);
+    let energy = edge_energy(left, s, &px);
+    let (curve, dy_best) = best_row(&px, s, right, &dys, d_lo, d_hi);
     let n = curve.len();
     let best = argmin(&curve);
     let d_int = d_lo + best as i32;
