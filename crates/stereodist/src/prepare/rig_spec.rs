@@ -50,94 +50,9 @@ impl RigSpec {
         height: usize,
         exif: Option<&[u8]>,
     ) -> Result<Rig> {
-        let (mut focal_origin, mut baseline_origin) = (
-            Origin::Input(self.focal_input()),
-            Origin::Input(Input::Baseline),
-        );
-        let mut rig = if let Some(calib) = calib {
-            let mut rig = calib.rig(width, height)?;
-            let file = Origin::Field(rig.source.0.clone());
-            if self.baseline.is_none() {
-                baseline_origin = file.clone();
-            }
-            if self.focal.is_none() {
-                focal_origin = file;
-            }
-            if let Some(b) = self.baseline {
-                rig = Rig::new(
-                    width,
-                    height,
-                    rig.left,
-                    rig.right,
-                    b,
-                    CameraSource(format!("{}, baseline from --baseline", rig.source)),
-                )?;
-            }
-            if let Some(f) = self.focal {
-                rig = rig.with_focal_px(f.focal_px(width, height)?);
-                rig.source = CameraSource(format!("{}, focal from {}", rig.source, self.flag()));
-            }
-            rig
-        } else {
-            let camera = exif.and_then(camera_from_exif);
-            let known = camera.as_ref().and_then(known_camera);
-            let table_baseline = known.and_then(|k| Some((k, k.baseline()?)));
-            let (baseline, baseline_note) = match (self.baseline, table_baseline) {
-                (Some(b), _) => (b, None),
-                (None, Some((k, b))) => (
-                    b,
-                    Some(format!(
-                        "baseline {} mm from the camera table: {} ({})",
-                        b.mm(),
-                        k.name,
-                        k.source
-                    )),
-                ),
-                (None, None) => return Err(unknown_baseline(camera.as_ref(), known)),
-            };
-            let (fx, mut source) = match self.focal {
-                Some(f) => (f.focal_px(width, height)?, format!("flag {}", self.flag())),
-                None => match exif.and_then(|bytes| focal_from_exif(bytes, width, height)) {
-                    Some(e) => {
-                        focal_origin = Origin::Field(e.description.clone());
-                        (e.spec.focal_px(width, height)?, e.description)
-                    }
-                    None => match known.and_then(|k| k.focal_35mm_mm.map(|f| (k, f))) {
-                        Some((k, f35)) => (
-                            FocalSpec::Equivalent35mm(Length::from_mm(f35))
-                                .focal_px(width, height)?,
-                            format!(
-                                "focal {f35} mm (35 mm equivalent) from the camera table: {} ({})",
-                                k.name, k.source
-                            ),
-                        ),
-                        None => return Err(unknown_focal(known)),
-                    },
-                },
-            };
-            if self.focal.is_none() {
-                focal_origin = Origin::Field(source.clone());
-            }
-            if let Some(note) = baseline_note {
-                baseline_origin = Origin::Field(note.clone());
-                source = format!("{source}, {note}");
-            }
-            let k = Intrinsics::centred(fx, width, height);
-            let mut rig = Rig::new(width, height, k, k, baseline, CameraSource(source))?;
-            if let Some(k) = known.filter(|_| self.cx_right.is_none()) {
-                rig.source = CameraSource(match k.frame_shift_px {
-                    Some(shift) => {
-                        rig.right.cx = rig.left.cx + shift;
-                        format!("{}, frame shift {shift} px from the camera table", rig.source)
-                    }
-                    None => format!(
-                        "{}, frame shift of the {} not published: principal points taken as centred \
-                         (give the right principal point, or solve it from a far point or one of known distance)",
-                        rig.source, k.name
-                    ),
-                });
-            }
-            rig
+        let (mut rig, focal_origin, baseline_origin) = match calib {
+            Some(calib) => self.rig_from_calibration(calib, width, height)?,
+            None => self.rig_from_camera(exif, width, height)?,
         };
         if let Some(cx) = self.cx_left {
             rig.left.cx = cx;
@@ -168,6 +83,115 @@ impl RigSpec {
         }
         check_rig(&rig, &focal_origin, &baseline_origin)?;
         Ok(rig)
+    }
+
+    /// The rig of a calibration file, with the baseline and focal length given beside
+    /// it, and where its focal length and baseline came from.
+    fn rig_from_calibration(
+        &self,
+        calib: &Calibration,
+        width: usize,
+        height: usize,
+    ) -> Result<(Rig, Origin, Origin)> {
+        let (mut focal_origin, mut baseline_origin) = (
+            Origin::Input(self.focal_input()),
+            Origin::Input(Input::Baseline),
+        );
+        let mut rig = calib.rig(width, height)?;
+        let file = Origin::Field(rig.source.0.clone());
+        if self.baseline.is_none() {
+            baseline_origin = file.clone();
+        }
+        if self.focal.is_none() {
+            focal_origin = file;
+        }
+        if let Some(b) = self.baseline {
+            rig = Rig::new(
+                width,
+                height,
+                rig.left,
+                rig.right,
+                b,
+                CameraSource(format!("{}, baseline from --baseline", rig.source)),
+            )?;
+        }
+        if let Some(f) = self.focal {
+            rig = rig.with_focal_px(f.focal_px(width, height)?);
+            rig.source = CameraSource(format!("{}, focal from {}", rig.source, self.flag()));
+        }
+        Ok((rig, focal_origin, baseline_origin))
+    }
+
+    /// The rig of the given baseline and focal length, else of the picture's EXIF and
+    /// the camera table, and where its focal length and baseline came from.
+    fn rig_from_camera(
+        &self,
+        exif: Option<&[u8]>,
+        width: usize,
+        height: usize,
+    ) -> Result<(Rig, Origin, Origin)> {
+        let (mut focal_origin, mut baseline_origin) = (
+            Origin::Input(self.focal_input()),
+            Origin::Input(Input::Baseline),
+        );
+        let camera = exif.and_then(camera_from_exif);
+        let known = camera.as_ref().and_then(known_camera);
+        let table_baseline = known.and_then(|k| Some((k, k.baseline()?)));
+        let (baseline, baseline_note) = match (self.baseline, table_baseline) {
+            (Some(b), _) => (b, None),
+            (None, Some((k, b))) => (
+                b,
+                Some(format!(
+                    "baseline {} mm from the camera table: {} ({})",
+                    b.mm(),
+                    k.name,
+                    k.source
+                )),
+            ),
+            (None, None) => return Err(unknown_baseline(camera.as_ref(), known)),
+        };
+        let (fx, mut source) = match self.focal {
+            Some(f) => (f.focal_px(width, height)?, format!("flag {}", self.flag())),
+            None => match exif.and_then(|bytes| focal_from_exif(bytes, width, height)) {
+                Some(e) => {
+                    focal_origin = Origin::Field(e.description.clone());
+                    (e.spec.focal_px(width, height)?, e.description)
+                }
+                None => match known.and_then(|k| k.focal_35mm_mm.map(|f| (k, f))) {
+                    Some((k, f35)) => (
+                        FocalSpec::Equivalent35mm(Length::from_mm(f35)).focal_px(width, height)?,
+                        format!(
+                            "focal {f35} mm (35 mm equivalent) from the camera table: {} ({})",
+                            k.name, k.source
+                        ),
+                    ),
+                    None => return Err(unknown_focal(known)),
+                },
+            },
+        };
+        if self.focal.is_none() {
+            focal_origin = Origin::Field(source.clone());
+        }
+        if let Some(note) = baseline_note {
+            baseline_origin = Origin::Field(note.clone());
+            source = format!("{source}, {note}");
+        }
+        let k = Intrinsics::centred(fx, width, height);
+        let mut rig = Rig::new(width, height, k, k, baseline, CameraSource(source))?;
+        if let Some(k) = known.filter(|_| self.cx_right.is_none()) {
+            rig.source = CameraSource(match k.frame_shift_px {
+                Some(shift) => {
+                    rig.right.cx = rig.left.cx + shift;
+                    format!("{}, frame shift {shift} px from the camera table", rig.source)
+                }
+                None => format!(
+                    "{}, frame shift of the {} not published: principal points taken as centred \
+                     (give the right principal point, or solve it from a far point or one of known distance)",
+                    rig.source, k.name
+                ),
+            });
+        }
+        Ok((rig, focal_origin, baseline_origin))
     }
 
     /// The input the focal length was given as, for messages about it.

@@ -253,43 +253,12 @@ pub fn stereo_rectify(
             ),
         ));
     }
-    // Half the rotation for each camera: r_r = R^(−1/2).
-    let om = rotation_vector(r);
-    let r_r = rodrigues([-0.5 * om[0], -0.5 * om[1], -0.5 * om[2]]);
-    let tt = mat3_vec(&r_r, *t);
-    if tt[1].abs() >= tt[0].abs() {
-        return Err(Error::invalid(
-            "baseline",
-            format!("T = {t:?} m is mostly vertical; only side-by-side rigs are rectified"),
-        ));
-    }
-    if tt[0] > 0.0 {
-        return Err(Error::invalid(
-            "baseline",
-            format!(
-                "T = {t:?} m puts the right camera to the left of the left camera (OpenCV's T has x < 0 for a right camera on the right); swap the pictures"
-            ),
-        ));
-    }
-    // Then both together so the baseline lies along X.
-    let nt = norm(tt);
-    let uu = [if tt[0] > 0.0 { 1.0 } else { -1.0 }, 0.0, 0.0];
-    let ww = cross(tt, uu);
-    let nw = norm(ww);
-    let wr = if nw > 0.0 {
-        let a = (tt[0].abs() / nt).clamp(-1.0, 1.0).acos() / nw;
-        rodrigues([ww[0] * a, ww[1] * a, ww[2] * a])
-    } else {
-        IDENTITY
-    };
-    let r1 = mat3_mul(&wr, &mat3_transpose(&r_r));
-    let r2 = mat3_mul(&wr, &r_r);
+    let (r1, r2) = rectifying_rotations(r, t)?;
     let t_new = mat3_vec(&r2, *t);
     let tx = t_new[0];
 
     // Common focal length: the mean of the two cameras' fy, as OpenCV 4 and later
     // (OpenCV 2–3 took the smaller one, shrunk for barrel distortion).
-    let (nx, ny) = (width as f64, height as f64);
     let fc = (k1.fy + k2.fy) / 2.0;
     if !(fc.is_finite() && fc > 0.0) {
         return Err(Error::invalid(
@@ -299,32 +268,10 @@ pub fn stereo_rectify(
     }
 
     // Principal points: the mean of the rectified corners at the picture centre.
-    let corners = [
-        [0.0, 0.0],
-        [nx - 1.0, 0.0],
-        [0.0, ny - 1.0],
-        [nx - 1.0, ny - 1.0],
+    let cc = [
+        centred_principal_point(k1, d1, &r1, fc, size),
+        centred_principal_point(k2, d2, &r2, fc, size),
     ];
-    let mut cc = [[(nx - 1.0) / 2.0, (ny - 1.0) / 2.0]; 2];
-    for (c, (k, d, rk)) in cc.iter_mut().zip([(k1, d1, &r1), (k2, d2, &r2)]) {
-        let mut sum = [0.0, 0.0];
-        let mut n = 0usize;
-        for p in corners {
-            let Some(u) = d.undistort(normalise(k, p)) else {
-                continue;
-            };
-            let q = mat3_vec(rk, [u[0], u[1], 1.0]);
-            if q[2] > 0.0 {
-                sum[0] += fc * q[0] / q[2];
-                sum[1] += fc * q[1] / q[2];
-                n += 1;
-            }
-        }
-        if n > 0 {
-            c[0] -= sum[0] / n as f64;
-            c[1] -= sum[1] / n as f64;
-        }
-    }
     // CALIB_ZERO_DISPARITY: one principal point for both.
     let cx = (cc[0][0] + cc[1][0]) / 2.0;
     let cy = (cc[0][1] + cc[1][1]) / 2.0;
@@ -368,6 +315,81 @@ pub fn stereo_rectify(
         q,
         baseline_m: -tx,
     })
+}
+
+/// The rectifying rotations of the left and right cameras: half of `r` each
+/// (`r_r = R^(−1/2)`), then both together so the baseline lies along X. Refuses a
+/// baseline mostly vertical or a right camera left of the left one.
+fn rectifying_rotations(r: &Mat3, t: &[f64; 3]) -> Result<(Mat3, Mat3)> {
+    // Half the rotation for each camera: r_r = R^(−1/2).
+    let om = rotation_vector(r);
+    let r_r = rodrigues([-0.5 * om[0], -0.5 * om[1], -0.5 * om[2]]);
+    let tt = mat3_vec(&r_r, *t);
+    if tt[1].abs() >= tt[0].abs() {
+        return Err(Error::invalid(
+            "baseline",
+            format!("T = {t:?} m is mostly vertical; only side-by-side rigs are rectified"),
+        ));
+    }
+    if tt[0] > 0.0 {
+        return Err(Error::invalid(
+            "baseline",
+            format!(
+                "T = {t:?} m puts the right camera to the left of the left camera (OpenCV's T has x < 0 for a right camera on the right); swap the pictures"
+            ),
+        ));
+    }
+    // Then both together so the baseline lies along X.
+    let nt = norm(tt);
+    let uu = [if tt[0] > 0.0 { 1.0 } else { -1.0 }, 0.0, 0.0];
+    let ww = cross(tt, uu);
+    let nw = norm(ww);
+    let wr = if nw > 0.0 {
+        let a = (tt[0].abs() / nt).clamp(-1.0, 1.0).acos() / nw;
+        rodrigues([ww[0] * a, ww[1] * a, ww[2] * a])
+    } else {
+        IDENTITY
+    };
+    let r1 = mat3_mul(&wr, &mat3_transpose(&r_r));
+    let r2 = mat3_mul(&wr, &r_r);
+    Ok((r1, r2))
+}
+
+/// The principal point of one rectified camera (rotation `rk`, focal length `fc`) that
+/// puts the mean of its rectified picture corners at the picture centre.
+fn centred_principal_point(
+    k: &Intrinsics,
+    d: &Distortion,
+    rk: &Mat3,
+    fc: f64,
+    (width, height): (usize, usize),
+) -> [f64; 2] {
+    let (nx, ny) = (width as f64, height as f64);
+    let corners = [
+        [0.0, 0.0],
+        [nx - 1.0, 0.0],
+        [0.0, ny - 1.0],
+        [nx - 1.0, ny - 1.0],
+    ];
+    let mut c = [(nx - 1.0) / 2.0, (ny - 1.0) / 2.0];
+    let mut sum = [0.0, 0.0];
+    let mut n = 0usize;
+    for p in corners {
+        let Some(u) = d.undistort(normalise(k, p)) else {
+            continue;
+        };
+        let q = mat3_vec(rk, [u[0], u[1], 1.0]);
+        if q[2] > 0.0 {
+            sum[0] += fc * q[0] / q[2];
+            sum[1] += fc * q[1] / q[2];
+            n += 1;
+        }
+    }
+    if n > 0 {
+        c[0] -= sum[0] / n as f64;
+        c[1] -= sum[1] / n as f64;
+    }
+    c
 }
 
 impl Rectification {

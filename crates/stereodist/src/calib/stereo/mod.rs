@@ -589,6 +589,46 @@ impl StereoCalibration {
         out
     }
 
+    /// The summary's lines about one camera: its focal length and principal point, its
+    /// field of view (`fov`, horizontal and vertical degrees) and its distortion.
+    fn write_camera(
+        &self,
+        s: &mut String,
+        name: &str,
+        k: &Mat3,
+        d: &[f64],
+        fov: Option<(f64, f64)>,
+    ) {
+        let _ = writeln!(
+            s,
+            "{name} camera: focal {:.3} x {:.3} px, principal point ({:.3}, {:.3}) px",
+            k[0][0], k[1][1], k[0][2], k[1][2]
+        );
+        if let Some(f) = fov {
+            let _ = writeln!(
+                s,
+                "  field of view: {:.2}° horizontal, {:.2}° vertical",
+                f.0, f.1
+            );
+        }
+        let names: &[&str] = match self.model {
+            DistortionModel::BrownConrady => &[
+                "k1", "k2", "p1", "p2", "k3", "k4", "k5", "k6", "s1", "s2", "s3", "s4", "tx", "ty",
+            ],
+            DistortionModel::Equidistant => &["k1", "k2", "k3", "k4"],
+        };
+        let parts: Vec<String> = d
+            .iter()
+            .zip(names)
+            .map(|(v, n)| format!("{n} = {v:.5}"))
+            .collect();
+        let model = match self.model {
+            DistortionModel::BrownConrady => "Brown-Conrady",
+            DistortionModel::Equidistant => "equidistant fisheye",
+        };
+        let _ = writeln!(s, "  distortion ({model}): {}", parts.join(", "));
+    }
+
     /// What `stereodist rig show` prints.
     pub fn summary(&self) -> String {
         let mut s = String::new();
@@ -607,35 +647,7 @@ impl StereoCalibration {
             .into_iter()
             .enumerate()
         {
-            let _ = writeln!(
-                s,
-                "{name} camera: focal {:.3} x {:.3} px, principal point ({:.3}, {:.3}) px",
-                k[0][0], k[1][1], k[0][2], k[1][2]
-            );
-            if let Some(f) = fov {
-                let _ = writeln!(
-                    s,
-                    "  field of view: {:.2}° horizontal, {:.2}° vertical",
-                    f[i].0, f[i].1
-                );
-            }
-            let names: &[&str] = match self.model {
-                DistortionModel::BrownConrady => &[
-                    "k1", "k2", "p1", "p2", "k3", "k4", "k5", "k6", "s1", "s2", "s3", "s4", "tx",
-                    "ty",
-                ],
-                DistortionModel::Equidistant => &["k1", "k2", "k3", "k4"],
-            };
-            let parts: Vec<String> = d
-                .iter()
-                .zip(names)
-                .map(|(v, n)| format!("{n} = {v:.5}"))
-                .collect();
-            let model = match self.model {
-                DistortionModel::BrownConrady => "Brown-Conrady",
-                DistortionModel::Equidistant => "equidistant fisheye",
-            };
-            let _ = writeln!(s, "  distortion ({model}): {}", parts.join(", "));
+            self.write_camera(&mut s, name, k, d, fov.map(|f| f[i]));
         }
         let b = self.baseline();
         match self.unit {

@@ -162,92 +162,16 @@ pub(super) fn native(text: &str, path: &Path) -> Result<StereoCalibration> {
             format!("expected 1, found {version}"),
         ));
     }
-    let scalar = |k: &str| -> Result<f64> { Ok(items.vector(g(k)?, &[1])?[0]) };
-    let size = |k: &str| -> Result<usize> {
-        let i = g(k)?;
-        let v = items.vector(i, &[1])?[0];
-        if !(v >= 0.0 && v.fract() == 0.0 && v <= 1e6) {
-            return Err(Error::invalid(
-                items.what(i),
-                format!("expected a whole number of pixels, found {v}"),
-            ));
-        }
-        Ok(v as usize)
-    };
-    let unit = match items.text(g("translation_unit")?)?.as_str() {
-        "m" => TranslationUnit::Metres,
-        "unknown" => TranslationUnit::Unknown,
-        other => {
-            return Err(Error::invalid(
-                what(path, "translation_unit"),
-                format!("expected \"m\" or \"unknown\", found \"{}\"", short(other)),
-            ))
-        }
-    };
-    let model = match items.text(g("distortion_model")?)?.as_str() {
-        "brown-conrady" => DistortionModel::BrownConrady,
-        "equidistant" => DistortionModel::Equidistant,
-        other => {
-            return Err(Error::invalid(
-                what(path, "distortion_model"),
-                format!(
-                    "expected \"brown-conrady\" or \"equidistant\", found \"{}\"",
-                    short(other)
-                ),
-            ))
-        }
-    };
-    let cam = |s: &str| -> Result<(Mat3, Vec<f64>)> {
-        let k = [
-            [
-                scalar(&format!("{s}.focal_x_px"))?,
-                scalar(&format!("{s}.skew_px"))?,
-                scalar(&format!("{s}.cx_px"))?,
-            ],
-            [
-                0.0,
-                scalar(&format!("{s}.focal_y_px"))?,
-                scalar(&format!("{s}.cy_px"))?,
-            ],
-            [0.0, 0.0, 1.0],
-        ];
-        let lens: &[usize] = match model {
-            DistortionModel::BrownConrady => DIST_LENGTHS,
-            DistortionModel::Equidistant => &[4],
-        };
-        Ok((k, items.vector(g(&format!("{s}.distortion"))?, lens)?))
-    };
-    let (k1, d1) = cam("left")?;
-    let (k2, d2) = cam("right")?;
+    let unit = translation_unit(&items, path)?;
+    let model = distortion_model(&items, path)?;
+    let (k1, d1) = camera(&items, "left", model)?;
+    let (k2, d2) = camera(&items, "right", model)?;
     let t_key = match unit {
         TranslationUnit::Metres => "pose.translation_m",
         TranslationUnit::Unknown => "pose.translation_target_units",
     };
     let t = items.vector(g(t_key)?, &[3])?;
-    let rot = |k: &str| -> Result<Mat3> {
-        let v = items.vector(g(k)?, &[3])?;
-        Ok(rodrigues([
-            v[0].to_radians(),
-            v[1].to_radians(),
-            v[2].to_radians(),
-        ]))
-    };
-    let rectified = if items.items.iter().any(|i| i.key.starts_with("rectified.")) {
-        Some(Rectified {
-            width: size("rectified.width_px")?,
-            height: size("rectified.height_px")?,
-            r1: rot("rectified.left_rotation_deg")?,
-            r2: rot("rectified.right_rotation_deg")?,
-            p1: items.mat(g("rectified.left_projection_px")?)?,
-            p2: items.mat(g("rectified.right_projection_px")?)?,
-            q: items
-                .get("rectified.disparity_to_depth")
-                .map(|q| items.mat(q))
-                .transpose()?,
-        })
-    } else {
-        None
-    };
+    let rectified = rectified(&items)?;
     let source = match items.get("source") {
         Some(s) => format!(
             "{} {} (from {})",
@@ -259,14 +183,14 @@ pub(super) fn native(text: &str, path: &Path) -> Result<StereoCalibration> {
     };
     let k = |key: &str| what(path, key);
     let cal = StereoCalibration {
-        width: size("width_px")?,
-        height: size("height_px")?,
+        width: size(&items, "width_px")?,
+        height: size(&items, "height_px")?,
         k1,
         d1,
         k2,
         d2,
         model,
-        r: rot("pose.rotation_deg")?,
+        r: rotation(&items, "pose.rotation_deg")?,
         t: [t[0], t[1], t[2]],
         unit,
         rectified,
@@ -287,4 +211,97 @@ pub(super) fn native(text: &str, path: &Path) -> Result<StereoCalibration> {
     };
     cal.validate()?;
     Ok(cal)
+}
+
+/// The one number at `key`.
+fn scalar(items: &Items, key: &str) -> Result<f64> {
+    Ok(items.vector(items.any(&[key])?, &[1])?[0])
+}
+
+/// The whole number of pixels at `key` (at most a million).
+fn size(items: &Items, key: &str) -> Result<usize> {
+    let i = items.any(&[key])?;
+    let v = items.vector(i, &[1])?[0];
+    if !(v >= 0.0 && v.fract() == 0.0 && v <= 1e6) {
+        return Err(Error::invalid(
+            items.what(i),
+            format!("expected a whole number of pixels, found {v}"),
+        ));
+    }
+    Ok(v as usize)
+}
+
+/// The rotation whose Rodrigues vector, in degrees, is at `key`.
+fn rotation(items: &Items, key: &str) -> Result<Mat3> {
+    let v = items.vector(items.any(&[key])?, &[3])?;
+    Ok(rodrigues([
+        v[0].to_radians(),
+        v[1].to_radians(),
+        v[2].to_radians(),
+    ]))
+}
+
+/// `translation_unit`: `"m"` or `"unknown"`.
+fn translation_unit(items: &Items, path: &Path) -> Result<TranslationUnit> {
+    match items.text(items.any(&["translation_unit"])?)?.as_str() {
+        "m" => Ok(TranslationUnit::Metres),
+        "unknown" => Ok(TranslationUnit::Unknown),
+        other => Err(Error::invalid(
+            what(path, "translation_unit"),
+            format!("expected \"m\" or \"unknown\", found \"{}\"", short(other)),
+        )),
+    }
+}
+
+/// `distortion_model`: `"brown-conrady"` or `"equidistant"`.
+fn distortion_model(items: &Items, path: &Path) -> Result<DistortionModel> {
+    match items.text(items.any(&["distortion_model"])?)?.as_str() {
+        "brown-conrady" => Ok(DistortionModel::BrownConrady),
+        "equidistant" => Ok(DistortionModel::Equidistant),
+        other => Err(Error::invalid(
+            what(path, "distortion_model"),
+            format!(
+                "expected \"brown-conrady\" or \"equidistant\", found \"{}\"",
+                short(other)
+            ),
+        )),
+    }
+}
+
+/// The camera matrix and distortion coefficients of the table `[s]` (`left`, `right`).
+fn camera(items: &Items, s: &str, model: DistortionModel) -> Result<(Mat3, Vec<f64>)> {
+    let scalar = |k: &str| scalar(items, &format!("{s}.{k}"));
+    let k = [
+        [scalar("focal_x_px")?, scalar("skew_px")?, scalar("cx_px")?],
+        [0.0, scalar("focal_y_px")?, scalar("cy_px")?],
+        [0.0, 0.0, 1.0],
+    ];
+    let lens: &[usize] = match model {
+        DistortionModel::BrownConrady => DIST_LENGTHS,
+        DistortionModel::Equidistant => &[4],
+    };
+    Ok((
+        k,
+        items.vector(items.any(&[&format!("{s}.distortion")])?, lens)?,
+    ))
+}
+
+/// The `[rectified]` table, when the file has one.
+fn rectified(items: &Items) -> Result<Option<Rectified>> {
+    if !items.items.iter().any(|i| i.key.starts_with("rectified.")) {
+        return Ok(None);
+    }
+    let g = |k: &str| items.any(&[k]);
+    Ok(Some(Rectified {
+        width: size(items, "rectified.width_px")?,
+        height: size(items, "rectified.height_px")?,
+        r1: rotation(items, "rectified.left_rotation_deg")?,
+        r2: rotation(items, "rectified.right_rotation_deg")?,
+        p1: items.mat(g("rectified.left_projection_px")?)?,
+        p2: items.mat(g("rectified.right_projection_px")?)?,
+        q: items
+            .get("rectified.disparity_to_depth")
+            .map(|q| items.mat(q))
+            .transpose()?,
+    }))
 }

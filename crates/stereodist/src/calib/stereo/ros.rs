@@ -9,57 +9,8 @@ pub fn parse_ros_pair(
     right_text: &str,
     right_path: &Path,
 ) -> Result<StereoCalibration> {
-    struct Cam {
-        w: usize,
-        h: usize,
-        k: Mat3,
-        d: Vec<f64>,
-        model: DistortionModel,
-        r: Mat3,
-        p: Mat34,
-        keys: [String; 5],
-    }
-    let read = |text: &str, path: &Path| -> Result<Cam> {
-        let items = parse_yaml(text, path)?;
-        let g = |k: &str| items.any(&[k]);
-        let model = match items.get("distortion_model") {
-            None => DistortionModel::BrownConrady,
-            Some(m) => match items.text(m)?.as_str() {
-                "plumb_bob" | "rational_polynomial" => DistortionModel::BrownConrady,
-                "equidistant" | "fisheye" => DistortionModel::Equidistant,
-                other => {
-                    return Err(Error::invalid(
-                        items.what(m),
-                        format!("unknown model '{}'; expected plumb_bob, rational_polynomial or equidistant", short(other)),
-                    ))
-                }
-            },
-        };
-        let di = g("distortion_coefficients")?;
-        let d = match model {
-            DistortionModel::Equidistant => items.vector(di, &[4])?,
-            DistortionModel::BrownConrady => items.vector(di, DIST_LENGTHS)?,
-        };
-        Ok(Cam {
-            w: items.size_value(g("image_width")?)?,
-            h: items.size_value(g("image_height")?)?,
-            k: items.mat(g("camera_matrix")?)?,
-            d,
-            model,
-            r: items.mat(g("rectification_matrix")?)?,
-            p: items.mat(g("projection_matrix")?)?,
-            keys: [
-                "camera_matrix",
-                "distortion_coefficients",
-                "rectification_matrix",
-                "projection_matrix",
-                "image_width/image_height",
-            ]
-            .map(|k| what(path, k)),
-        })
-    };
-    let l = read(left_text, left_path)?;
-    let r = read(right_text, right_path)?;
+    let l = read_camera_info(left_text, left_path)?;
+    let r = read_camera_info(right_text, right_path)?;
     if (l.w, l.h) != (r.w, r.h) {
         return Err(Error::invalid(
             what(right_path, "image_width/image_height"),
@@ -134,4 +85,61 @@ pub fn parse_ros_pair(
     };
     cal.validate()?;
     Ok(cal)
+}
+
+/// One `camera_info` file: its picture size, camera matrix, distortion, rectifying
+/// rotation and projection, and the names of those fields for messages.
+struct Cam {
+    w: usize,
+    h: usize,
+    k: Mat3,
+    d: Vec<f64>,
+    model: DistortionModel,
+    r: Mat3,
+    p: Mat34,
+    keys: [String; 5],
+}
+
+/// Reads one `camera_info` file.
+fn read_camera_info(text: &str, path: &Path) -> Result<Cam> {
+    let items = parse_yaml(text, path)?;
+    let g = |k: &str| items.any(&[k]);
+    let model = match items.get("distortion_model") {
+        None => DistortionModel::BrownConrady,
+        Some(m) => match items.text(m)?.as_str() {
+            "plumb_bob" | "rational_polynomial" => DistortionModel::BrownConrady,
+            "equidistant" | "fisheye" => DistortionModel::Equidistant,
+            other => {
+                return Err(Error::invalid(
+                    items.what(m),
+                    format!(
+                    "unknown model '{}'; expected plumb_bob, rational_polynomial or equidistant",
+                    short(other)
+                ),
+                ))
+            }
+        },
+    };
+    let di = g("distortion_coefficients")?;
+    let d = match model {
+        DistortionModel::Equidistant => items.vector(di, &[4])?,
+        DistortionModel::BrownConrady => items.vector(di, DIST_LENGTHS)?,
+    };
+    Ok(Cam {
+        w: items.size_value(g("image_width")?)?,
+        h: items.size_value(g("image_height")?)?,
+        k: items.mat(g("camera_matrix")?)?,
+        d,
+        model,
+        r: items.mat(g("rectification_matrix")?)?,
+        p: items.mat(g("projection_matrix")?)?,
+        keys: [
+            "camera_matrix",
+            "distortion_coefficients",
+            "rectification_matrix",
+            "projection_matrix",
+            "image_width/image_height",
+        ]
+        .map(|k| what(path, k)),
+    })
 }

@@ -609,6 +609,12 @@ impl RenderOptions {
         let (cx, cy) = self.principal_point_px();
         finite("principal point x", cx)?;
         finite("principal point y", cy)?;
+        self.check_geometry(cx, cy)
+    }
+
+    /// Refuses a barrel distortion that folds the picture over and a turn that takes its
+    /// corners out of view (principal point at `cx`, `cy`).
+    fn check_geometry(&self, cx: f64, cy: f64) -> Result<()> {
         // The mapping r → r(1 + k1 r²) must stay increasing over the whole picture, or
         // the picture would fold over itself.
         let (w, h) = (self.width as f64, self.height as f64);
