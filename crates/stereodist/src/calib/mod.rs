@@ -3,8 +3,10 @@
 //! full [`StereoCalibration`] (two cameras with distortion and the pose between them:
 //! OpenCV FileStorage YAML/XML, ROS `camera_info` pairs, KITTI raw, stereodist's own
 //! rig file); what such a calibration means for matching ([`needs_rectification`],
-//! [`rectification_of`]); and the chessboard detector that checks one on its pictures.
+//! [`rectification_of`]); the chessboard detector that checks one on its pictures,
+//! and the ChArUco board detector ([`charuco`]).
 
+pub mod charuco;
 mod chessboard;
 mod load;
 pub mod plausible;
