@@ -506,7 +506,7 @@ fn run_item(item: &Item, base: &Path, d: &Defaults, out: &Path) -> Outcome {
         }
         let mut measurements = Vec::new();
         if !job.points.is_empty() || !job.boxes.is_empty() {
-            let mut ms = measure_prepared_with(&pair, &rig, job.points, &opts)?;
+            let mut ms = measure_prepared_with(&pair, &rig, job.points, &opts, &|_| {})?;
             if !job.boxes.is_empty() {
                 ms.extend(
                     pair.measure_boxes_with_rig(&rig, &job.boxes, &opts)
