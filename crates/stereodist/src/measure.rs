@@ -328,8 +328,19 @@ pub fn measure_points_with_progress(
             let cells = left.width() as u64
                 * left.height() as u64
                 * (max_disp - opts.matching.min_disp + 1) as u64;
+            // A map around each point costs about a crop's cells; past as many points
+            // as crops the whole picture holds, one map of it all is cheaper. The dense
+            // matcher works in strips, so the whole map's memory stays bounded.
+            let crop_cells = (2 * limits::CROP_MARGIN_PX + 1) as u64
+                * (2 * limits::CROP_MARGIN_PX + (max_disp - opts.matching.min_disp) as usize)
+                    as u64
+                * (max_disp - opts.matching.min_disp + 1) as u64;
             let whole = if cells <= limits::WHOLE_PICTURE_CELLS {
                 Some(compute_disparity(left, right, &range)?)
+            } else if (points.len() as u64).saturating_mul(crop_cells) >= cells {
+                // Where the whole map would not fit the dense matcher's memory limit,
+                // the crops still do.
+                compute_disparity(left, right, &range).ok()
             } else {
                 None
             };
@@ -420,8 +431,9 @@ fn crop_around(
 
 /// Thresholds of the `auto` decision, px.
 mod limits {
-    /// Largest cost volume (pixels × disparities) computed for the whole pair at once,
-    /// 128 MB of 16-bit costs; larger pairs get a dense map around each point instead.
+    /// Largest cost volume (pixels × disparities) computed for the whole pair for any
+    /// number of points; larger pairs get a dense map around each point instead, unless
+    /// there are so many points that the crops would cost more.
     pub const WHOLE_PICTURE_CELLS: u64 = 64_000_000;
     /// Margin of the dense map around a point, px: enough for the semi-global paths to
     /// settle before they reach it.
