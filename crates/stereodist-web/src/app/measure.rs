@@ -57,12 +57,13 @@ struct CurveJson {
     cost: Vec<f32>,
 }
 
-/// The pair's rig with the request's constants on top.
-pub(crate) fn override_rig(rig: &Rig, c: &CameraOverride) -> Result<Rig, ApiError> {
-    let (w, h) = (rig.width, rig.height);
-    let mut changed = Vec::new();
-    let mut left = rig.left;
-    let mut right = rig.right;
+/// The focal length the request asks for, px, and the field that gave it: `focal_px`
+/// or `hfov_deg` (both only when they agree).
+fn requested_focal(
+    c: &CameraOverride,
+    w: usize,
+    h: usize,
+) -> Result<Option<(f64, &'static str)>, ApiError> {
     let focal = match (c.focal_px, c.hfov_deg) {
         (Some(f), Some(a)) => {
             let from_angle = FocalSpec::Hfov(Angle::from_deg(a))
@@ -85,6 +86,16 @@ pub(crate) fn override_rig(rig: &Rig, c: &CameraOverride) -> Result<Rig, ApiErro
         )),
         (None, None) => None,
     };
+    Ok(focal)
+}
+
+/// The pair's rig with the request's constants on top.
+pub(crate) fn override_rig(rig: &Rig, c: &CameraOverride) -> Result<Rig, ApiError> {
+    let (w, h) = (rig.width, rig.height);
+    let mut changed = Vec::new();
+    let mut left = rig.left;
+    let mut right = rig.right;
+    let focal = requested_focal(c, w, h)?;
     if let Some((f, name)) = focal {
         if !(f.is_finite() && f > 0.0) {
             return Err(ApiError::unprocessable(format!(
@@ -169,13 +180,8 @@ fn point_name(i: usize, p: &PointIn) -> String {
     }
 }
 
-pub(super) async fn measure(
-    State(s): State<AppState>,
-    Path(id): Path<String>,
-    body: Result<Json<MeasureRequest>, JsonRejection>,
-) -> Result<Json<serde_json::Value>, ApiError> {
-    let entry = s.get(&id)?;
-    let Json(req) = body?;
+/// Refuses a request with no points, too many, or `between` without exactly two.
+fn check_point_count(req: &MeasureRequest) -> Result<(), ApiError> {
     if req.points.is_empty() {
         return Err(ApiError::unprocessable("points: give at least one point").with_field("points"));
     }
@@ -192,11 +198,22 @@ pub(super) async fn measure(
             req.points.len()
         )));
     }
-    let (w, h) = (entry.pair.left().width(), entry.pair.left().height());
+    Ok(())
+}
+
+/// A point or a box, with its place in the request.
+type Indexed<T> = Vec<(usize, T)>;
+
+/// The request's points and boxes apart, each checked against the `w`×`h` picture.
+fn points_and_boxes(
+    points: &[PointIn],
+    w: usize,
+    h: usize,
+) -> Result<(Indexed<LeftPx>, Indexed<[f64; 4]>), ApiError> {
     // Each item is a point or a box; the answers come back in the request's order.
     let mut pixels: Vec<(usize, LeftPx)> = Vec::new();
     let mut boxes: Vec<(usize, [f64; 4])> = Vec::new();
-    for (i, p) in req.points.iter().enumerate() {
+    for (i, p) in points.iter().enumerate() {
         match (p.x, p.y, p.bbox) {
             (Some(x), Some(y), None) => {
                 let px = LeftPx::new(x, y);
@@ -229,11 +246,16 @@ pub(super) async fn measure(
             }
         }
     }
-    let rig = match &req.camera {
-        Some(c) => override_rig(entry.pair.rig(), c)?,
-        None => entry.pair.rig().clone(),
-    };
-    let mut opts = entry.opts.clone();
+    Ok((pixels, boxes))
+}
+
+/// The pair's options with the request's method and disparity range on top.
+fn request_options(
+    base: &MeasureOptions,
+    req: &MeasureRequest,
+    w: usize,
+) -> Result<MeasureOptions, ApiError> {
+    let mut opts = base.clone();
     if let Some(m) = &req.method {
         opts.method = m
             .parse::<Method>()
@@ -258,34 +280,61 @@ pub(super) async fn measure(
         ))
         .with_field(field));
     }
+    Ok(opts)
+}
+
+/// Measures the points and the boxes, answering in the request's order.
+fn measure_items(
+    pair: &PreparedPair,
+    rig: &Rig,
+    pixels: &[(usize, LeftPx)],
+    boxes: &[(usize, [f64; 4])],
+    opts: &MeasureOptions,
+) -> Result<Vec<Measurement>, ApiError> {
+    let n = pixels.len() + boxes.len();
+    let mut out: Vec<Option<Measurement>> = vec![None; n];
+    if !pixels.is_empty() {
+        let pts: Vec<LeftPx> = pixels.iter().map(|p| p.1).collect();
+        let got = pair
+            .measure_with_rig(rig, &pts, opts)
+            .map_err(|e| ApiError::request("", e))?;
+        for ((i, _), m) in pixels.iter().zip(got) {
+            out[*i] = Some(m);
+        }
+    }
+    if !boxes.is_empty() {
+        let bs: Vec<[f64; 4]> = boxes.iter().map(|b| b.1).collect();
+        let got = pair
+            .measure_boxes_with_rig(rig, &bs, opts)
+            .map_err(|e| ApiError::request("box", e))?;
+        for ((i, _), m) in boxes.iter().zip(got) {
+            out[*i] = Some(m);
+        }
+    }
+    Ok(out.into_iter().flatten().collect())
+}
+
+pub(super) async fn measure(
+    State(s): State<AppState>,
+    Path(id): Path<String>,
+    body: Result<Json<MeasureRequest>, JsonRejection>,
+) -> Result<Json<serde_json::Value>, ApiError> {
+    let entry = s.get(&id)?;
+    let Json(req) = body?;
+    check_point_count(&req)?;
+    let (w, h) = (entry.pair.left().width(), entry.pair.left().height());
+    let (pixels, boxes) = points_and_boxes(&req.points, w, h)?;
+    let rig = match &req.camera {
+        Some(c) => override_rig(entry.pair.rig(), c)?,
+        None => entry.pair.rig().clone(),
+    };
+    let opts = request_options(&entry.opts, &req, w)?;
     let labels: Vec<Option<String>> = req.points.into_iter().map(|p| p.label).collect();
     let e2 = entry.clone();
     let rig2 = rig.clone();
     let mut results: Vec<Measurement> = s
         .run_blocking("measuring", move || {
-            let n = pixels.len() + boxes.len();
-            let mut out: Vec<Option<Measurement>> = vec![None; n];
-            if !pixels.is_empty() {
-                let pts: Vec<LeftPx> = pixels.iter().map(|p| p.1).collect();
-                let got = e2
-                    .pair
-                    .measure_with_rig(&rig2, &pts, &opts)
-                    .map_err(|e| ApiError::request("", e))?;
-                for ((i, _), m) in pixels.iter().zip(got) {
-                    out[*i] = Some(m);
-                }
-            }
-            if !boxes.is_empty() {
-                let bs: Vec<[f64; 4]> = boxes.iter().map(|b| b.1).collect();
-                let got = e2
-                    .pair
-                    .measure_boxes_with_rig(&rig2, &bs, &opts)
-                    .map_err(|e| ApiError::request("box", e))?;
-                for ((i, _), m) in boxes.iter().zip(got) {
-                    out[*i] = Some(m);
-                }
-            }
-            Ok(out.into_iter().flatten().collect())
+            measure_items(&e2.pair, &rig2, &pixels, &boxes, &opts)
         })
         .await?;
     for (m, l) in results.iter_mut().zip(labels) {

@@ -60,145 +60,21 @@ pub(super) async fn upload(State(s): State<AppState>, req: Request) -> Result<Re
     let (parts, body) = req.into_parts();
     let bytes = read_limited(body, limit).await?;
     let req = Request::from_parts(parts, Body::from(bytes));
-    let mut form = Multipart::from_request(req, &()).await?;
-
-    let mut files: HashMap<&'static str, (String, Vec<u8>)> = HashMap::new();
-    let mut layout = None;
-    let mut spec = RigSpec::default();
-    let (mut hfov, mut focal_px) = (None, None);
-    let mut align = false;
-    while let Some(field) = form.next_field().await? {
+    let mut multipart = Multipart::from_request(req, &()).await?;
+    let mut form = UploadForm::default();
+    while let Some(field) = multipart.next_field().await? {
         let name = field.name().unwrap_or("").to_string();
         match name.as_str() {
-            "left" | "right" | "photo" => {
-                let file_name = field
-                    .file_name()
-                    .filter(|n| !n.is_empty())
-                    .map(|n| {
-                        // Only the name, never a path the browser may add.
-                        n.rsplit(['/', '\\']).next().unwrap_or(n).to_string()
-                    })
-                    .unwrap_or_else(|| name.clone());
-                let data = field.bytes().await?;
-                if data.is_empty() {
-                    continue; // a file input left empty
-                }
-                let key = match name.as_str() {
-                    "left" => "left",
-                    "right" => "right",
-                    _ => "photo",
-                };
-                if files.insert(key, (file_name, data.to_vec())).is_some() {
-                    return Err(
-                        ApiError::unprocessable(format!("field {name} is given twice"))
-                            .with_field(name),
-                    );
-                }
-            }
+            "left" | "right" | "photo" => form.file(&name, field).await?,
             _ => {
                 let text = field.text().await?;
-                if text.trim().is_empty() {
-                    continue;
-                }
-                match name.as_str() {
-                    "layout" => {
-                        layout = Some(text.parse::<SbsLayout>().map_err(|e| {
-                            ApiError::request("field layout", e).with_field("layout")
-                        })?);
-                    }
-                    "baseline_m" => {
-                        spec.baseline = Some(Length::from_m(form_number(&name, &text)?))
-                    }
-                    "baseline" => spec.baseline = Some(crate::units::length(&name, &text)?),
-                    "hfov" => hfov = Some(crate::units::angle(&name, &text)?.deg()),
-                    "convergence" => spec.convergence = Some(crate::units::angle(&name, &text)?),
-                    "hfov_deg" => hfov = Some(form_number(&name, &text)?),
-                    "focal_px" => focal_px = Some(form_number(&name, &text)?),
-                    "cx_left_px" => spec.cx_left = Some(form_number(&name, &text)?),
-                    "cx_right_px" => spec.cx_right = Some(form_number(&name, &text)?),
-                    "cy_px" => spec.cy = Some(form_number(&name, &text)?),
-                    "convergence_deg" => {
-                        spec.convergence = Some(Angle::from_deg(form_number(&name, &text)?))
-                    }
-                    "align" => {
-                        align = match text.trim() {
-                            "true" | "1" | "on" => true,
-                            "false" | "0" | "off" => false,
-                            t => {
-                                return Err(ApiError::unprocessable(format!(
-                                    "field align: expected true or false, found '{t}'"
-                                ))
-                                .with_field("align"))
-                            }
-                        }
-                    }
-                    _ => {
-                        return Err(ApiError::unprocessable(format!(
-                            "unknown field '{name}': expected {FORM_FIELDS}"
-                        ))
-                        .with_field(name))
-                    }
+                if !text.trim().is_empty() {
+                    form.text(&name, &text)?;
                 }
             }
         }
     }
-    match (hfov, focal_px) {
-        (Some(_), Some(_)) => {
-            return Err(
-                ApiError::unprocessable("give hfov_deg or focal_px, not both")
-                    .with_field("focal_px"),
-            )
-        }
-        (Some(a), None) => {
-            spec.focal = Some(FocalSpec::Hfov(Angle::from_deg(a)));
-            spec.focal_flag = Some("hfov_deg".into());
-        }
-        (None, Some(f)) => {
-            spec.focal = Some(FocalSpec::Pixels(f));
-            spec.focal_flag = Some("focal_px".into());
-        }
-        (None, None) => {}
-    }
-    let input = match (
-        files.remove("left"),
-        files.remove("right"),
-        files.remove("photo"),
-    ) {
-        (Some(l), Some(r), None) => {
-            if layout.is_some() {
-                return Err(ApiError::unprocessable(
-                    "layout is for one stereo photo (field photo), not for two pictures",
-                )
-                .with_field("layout"));
-            }
-            StereoInput::Bytes {
-                left: l.1,
-                right: r.1,
-                left_name: l.0,
-                right_name: r.0,
-            }
-        }
-        (None, None, Some(p)) => StereoInput::PhotoBytes {
-            bytes: p.1,
-            name: p.0,
-            layout,
-        },
-        (None, None, None) => {
-            return Err(ApiError::unprocessable(
-                "no pictures: give the files left and right, or one stereo photo as photo",
-            ))
-        }
-        (Some(_), None, None) | (None, Some(_), None) => {
-            return Err(ApiError::unprocessable(
-                "give both left and right pictures, or one stereo photo as photo",
-            ))
-        }
-        _ => {
-            return Err(ApiError::unprocessable(
-                "give either left and right, or photo, not both",
-            ))
-        }
-    };
+    let (input, spec, align) = form.finish()?;
     let (pixels, field, sizes) = crate::budget::upload_pixels(&input);
     s.check_upload_pixels(pixels, field, &sizes)?;
     let id = s.inner.next_id.fetch_add(1, Ordering::Relaxed).to_string();
@@ -215,4 +91,154 @@ pub(super) async fn upload(State(s): State<AppState>, req: Request) -> Result<Re
         .await?;
     let entry = s.insert(entry);
     Ok((StatusCode::CREATED, Json(pair_json(&entry, &s.inner.token))).into_response())
+}
+
+/// What an upload's form says, field by field.
+#[derive(Default)]
+struct UploadForm {
+    /// `left`, `right`, `photo`: the file's name (never a path) and bytes.
+    files: HashMap<&'static str, (String, Vec<u8>)>,
+    layout: Option<SbsLayout>,
+    spec: RigSpec,
+    hfov: Option<f64>,
+    focal_px: Option<f64>,
+    align: bool,
+}
+
+impl UploadForm {
+    /// Keeps a file field (`left`, `right` or `photo`); a file input left empty is
+    /// skipped, one given twice refused.
+    async fn file(
+        &mut self,
+        name: &str,
+        field: axum::extract::multipart::Field<'_>,
+    ) -> Result<(), ApiError> {
+        let file_name = field
+            .file_name()
+            .filter(|n| !n.is_empty())
+            .map(|n| {
+                // Only the name, never a path the browser may add.
+                n.rsplit(['/', '\\']).next().unwrap_or(n).to_string()
+            })
+            .unwrap_or_else(|| name.to_string());
+        let data = field.bytes().await?;
+        if data.is_empty() {
+            return Ok(()); // a file input left empty
+        }
+        let key = match name {
+            "left" => "left",
+            "right" => "right",
+            _ => "photo",
+        };
+        if self.files.insert(key, (file_name, data.to_vec())).is_some() {
+            return Err(
+                ApiError::unprocessable(format!("field {name} is given twice")).with_field(name),
+            );
+        }
+        Ok(())
+    }
+
+    /// Reads a text field that is not empty.
+    fn text(&mut self, name: &str, text: &str) -> Result<(), ApiError> {
+        let spec = &mut self.spec;
+        match name {
+            "layout" => {
+                self.layout = Some(
+                    text.parse::<SbsLayout>()
+                        .map_err(|e| ApiError::request("field layout", e).with_field("layout"))?,
+                );
+            }
+            "baseline_m" => spec.baseline = Some(Length::from_m(form_number(name, text)?)),
+            "baseline" => spec.baseline = Some(crate::units::length(name, text)?),
+            "hfov" => self.hfov = Some(crate::units::angle(name, text)?.deg()),
+            "convergence" => spec.convergence = Some(crate::units::angle(name, text)?),
+            "hfov_deg" => self.hfov = Some(form_number(name, text)?),
+            "focal_px" => self.focal_px = Some(form_number(name, text)?),
+            "cx_left_px" => spec.cx_left = Some(form_number(name, text)?),
+            "cx_right_px" => spec.cx_right = Some(form_number(name, text)?),
+            "cy_px" => spec.cy = Some(form_number(name, text)?),
+            "convergence_deg" => spec.convergence = Some(Angle::from_deg(form_number(name, text)?)),
+            "align" => {
+                self.align = match text.trim() {
+                    "true" | "1" | "on" => true,
+                    "false" | "0" | "off" => false,
+                    t => {
+                        return Err(ApiError::unprocessable(format!(
+                            "field align: expected true or false, found '{t}'"
+                        ))
+                        .with_field("align"))
+                    }
+                }
+            }
+            _ => {
+                return Err(ApiError::unprocessable(format!(
+                    "unknown field '{name}': expected {FORM_FIELDS}"
+                ))
+                .with_field(name))
+            }
+        }
+        Ok(())
+    }
+
+    /// The pair, its camera fields and whether to align it, once the whole form is read.
+    fn finish(mut self) -> Result<(StereoInput, RigSpec, bool), ApiError> {
+        match (self.hfov, self.focal_px) {
+            (Some(_), Some(_)) => {
+                return Err(
+                    ApiError::unprocessable("give hfov_deg or focal_px, not both")
+                        .with_field("focal_px"),
+                )
+            }
+            (Some(a), None) => {
+                self.spec.focal = Some(FocalSpec::Hfov(Angle::from_deg(a)));
+                self.spec.focal_flag = Some("hfov_deg".into());
+            }
+            (None, Some(f)) => {
+                self.spec.focal = Some(FocalSpec::Pixels(f));
+                self.spec.focal_flag = Some("focal_px".into());
+            }
+            (None, None) => {}
+        }
+        let input = self.input()?;
+        Ok((input, self.spec, self.align))
+    }
+
+    /// Two pictures or one stereo photo (with its layout), and nothing else.
+    fn input(&mut self) -> Result<StereoInput, ApiError> {
+        let files = &mut self.files;
+        match (
+            files.remove("left"),
+            files.remove("right"),
+            files.remove("photo"),
+        ) {
+            (Some(l), Some(r), None) => {
+                if self.layout.is_some() {
+                    return Err(ApiError::unprocessable(
+                        "layout is for one stereo photo (field photo), not for two pictures",
+                    )
+                    .with_field("layout"));
+                }
+                Ok(StereoInput::Bytes {
+                    left: l.1,
+                    right: r.1,
+                    left_name: l.0,
+                    right_name: r.0,
+                })
+            }
+            (None, None, Some(p)) => Ok(StereoInput::PhotoBytes {
+                bytes: p.1,
+                name: p.0,
+                layout: self.layout,
+            }),
+            (None, None, None) => Err(ApiError::unprocessable(
+                "no pictures: give the files left and right, or one stereo photo as photo",
+            )),
+            (Some(_), None, None) | (None, Some(_), None) => Err(ApiError::unprocessable(
+                "give both left and right pictures, or one stereo photo as photo",
+            )),
+            _ => Err(ApiError::unprocessable(
+                "give either left and right, or photo, not both",
+            )),
+        }
+    }
 }
