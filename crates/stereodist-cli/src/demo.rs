@@ -13,8 +13,8 @@ use stereodist::io::write_atomic;
 use stereodist::measure::PAPER_WINDOW;
 use stereodist::tooling::{
     demo_focal_px, demo_options, measure_markers_in, render_right, render_view, worst_error,
-    BoardKind, DemoScene, MarkerReading, RenderOptions, TargetScene, WorstError, DEMO_BASELINES_M,
-    DEMO_DISTANCES_M, DEMO_HEIGHT, DEMO_HFOV_DEG, DEMO_WIDTH, PAPER_READINGS,
+    BoardKind, DemoScene, MarkerReading, RenderOptions, Scene, TargetScene, WorstError,
+    DEMO_BASELINES_M, DEMO_DISTANCES_M, DEMO_HEIGHT, DEMO_HFOV_DEG, DEMO_WIDTH, PAPER_READINGS,
 };
 use stereodist::{paper_scene, GrayImage, Length, Measurement, Method, Status};
 
@@ -53,17 +53,7 @@ pub fn run(a: DemoArgs) -> Result<()> {
         print(&table_header())?;
     }
     let started = Instant::now();
-    let t = Instant::now();
-    eprint!("the paper's targets (cross and plain boards): rendering the left pictures… ");
-    let targets = [BoardKind::Cross, BoardKind::Plain]
-        .into_iter()
-        .map(Target::new)
-        .collect::<Result<Vec<_>>>()?;
-    for tg in &targets {
-        let path = a.out.join(format!("{}_left.png", tg.kind.name()));
-        tg.left.save_png(&path)?;
-    }
-    eprintln!("{:.1} s", t.elapsed().as_secs_f64());
+    let targets = render_targets(&a.out)?;
     let mut readings: Vec<MarkerReading> = Vec::new();
     let mut target_readings: Vec<TargetReading> = Vec::new();
     let mut files = Vec::new();
@@ -74,18 +64,7 @@ pub fn run(a: DemoArgs) -> Result<()> {
     for &b in &baselines {
         let t = Instant::now();
         eprint!("B = {b} m: rendering the {DEMO_WIDTH}x{DEMO_HEIGHT} pair… ");
-        let opts = demo_options(b);
-        let left = match demo_left.take() {
-            Some(l) => l,
-            None => render_view(&demo_scene, &opts, 0.0)
-                .with_context(|| format!("rendering the demo at B = {b} m"))?,
-        };
-        let pair = DemoPair {
-            right: render_right(&demo_scene, &opts)
-                .with_context(|| format!("rendering the demo at B = {b} m"))?,
-            rig: opts.rig()?,
-            left,
-        };
+        let pair = DemoPair::render(&demo_scene, b, demo_left.take())?;
         eprint!(
             "{:.1} s; measuring {} markers twice… ",
             t.elapsed().as_secs_f64(),
@@ -117,19 +96,8 @@ pub fn run(a: DemoArgs) -> Result<()> {
         files.push((b, left, right));
         demo_left = Some(pair.left);
     }
-    let markers_csv = a.out.join("markers.csv");
-    write_atomic(&markers_csv, markers_csv_text(&readings).as_bytes())?;
-    let targets_csv = a.out.join("targets.csv");
-    write_atomic(&targets_csv, targets_csv_text(&targets).as_bytes())?;
-    let readme = a.out.join("README.txt");
-    write_atomic(&readme, readme_text(&files, &readings).as_bytes())?;
-    let figures_path = a.out.join("figures.png");
-    let png = figures::figures_png(
-        "Calculated distance against the baseline (the paper's Figs. 12-17), rendered boards",
-        &panels(&readings, &target_readings, &baselines),
-        &baselines,
-    )?;
-    write_atomic(&figures_path, &png)?;
+    let markers_csv = write_tables(&a.out, &readings, &targets, &files)?;
+    let figures_path = write_figures(&a.out, &readings, &target_readings, &baselines)?;
     eprintln!(
         "{} baseline(s) in {:.1} s",
         baselines.len(),
@@ -152,33 +120,15 @@ pub fn run(a: DemoArgs) -> Result<()> {
             print(&s)?;
         }
         DemoFormat::Json => {
-            let rows: Vec<JsonRow> = readings.iter().map(JsonRow::of).collect();
-            let target_rows: Vec<TargetJsonRow> =
-                target_readings.iter().map(TargetJsonRow::of).collect();
-            let t = TargetScene::default();
-            let doc = serde_json::json!({
-                "camera": {
-                    "width": DEMO_WIDTH,
-                    "height": DEMO_HEIGHT,
-                    "focal_px": demo_focal_px(),
-                    "hfov_deg": DEMO_HFOV_DEG,
-                },
-                "readings": rows,
-                "summary": summary,
-                "targets_camera": {
-                    "width": t.width,
-                    "height": t.height,
-                    "focal_px": t.focal_px(),
-                    "hfov_deg": t.hfov_deg,
-                    "board_m": t.board_m,
-                },
-                "targets": target_rows,
-                "targets_summary": target_summary,
-                "paper_2008": PAPER_READINGS,
-                "figures": figures_path.display().to_string(),
-                "out": a.out.display().to_string(),
-                "example": example,
-            });
+            let doc = json_doc(
+                &readings,
+                &target_readings,
+                &summary,
+                &target_summary,
+                &figures_path,
+                &a.out,
+                &example,
+            );
             writeln!(
                 std::io::stdout().lock(),
                 "{}",
@@ -190,11 +140,119 @@ pub fn run(a: DemoArgs) -> Result<()> {
     Ok(())
 }
 
+/// Writes `markers.csv`, `targets.csv` and `README.txt` into `out`; returns the first.
+fn write_tables(
+    out: &Path,
+    readings: &[MarkerReading],
+    targets: &[Target],
+    files: &[(f64, PathBuf, PathBuf)],
+) -> Result<PathBuf> {
+    let markers_csv = out.join("markers.csv");
+    write_atomic(&markers_csv, markers_csv_text(readings).as_bytes())?;
+    let targets_csv = out.join("targets.csv");
+    write_atomic(&targets_csv, targets_csv_text(targets).as_bytes())?;
+    let readme = out.join("README.txt");
+    write_atomic(&readme, readme_text(files, readings).as_bytes())?;
+    Ok(markers_csv)
+}
+
+/// Draws the paper's figures from the readings and writes them to `out/figures.png`.
+fn write_figures(
+    out: &Path,
+    readings: &[MarkerReading],
+    target_readings: &[TargetReading],
+    baselines: &[f64],
+) -> Result<PathBuf> {
+    let figures_path = out.join("figures.png");
+    let png = figures::figures_png(
+        "Calculated distance against the baseline (the paper's Figs. 12-17), rendered boards",
+        &panels(readings, target_readings, baselines),
+        baselines,
+    )?;
+    write_atomic(&figures_path, &png)?;
+    Ok(figures_path)
+}
+
+/// Renders the left pictures of the paper's targets (cross and plain boards) and saves
+/// them in `out`.
+fn render_targets(out: &Path) -> Result<Vec<Target>> {
+    let t = Instant::now();
+    eprint!("the paper's targets (cross and plain boards): rendering the left pictures… ");
+    let targets = [BoardKind::Cross, BoardKind::Plain]
+        .into_iter()
+        .map(Target::new)
+        .collect::<Result<Vec<_>>>()?;
+    for tg in &targets {
+        let path = out.join(format!("{}_left.png", tg.kind.name()));
+        tg.left.save_png(&path)?;
+    }
+    eprintln!("{:.1} s", t.elapsed().as_secs_f64());
+    Ok(targets)
+}
+
+/// The `--format json` document: the cameras, every reading, the summaries, the
+/// paper's readings and where the files are.
+fn json_doc(
+    readings: &[MarkerReading],
+    target_readings: &[TargetReading],
+    summary: &Summary,
+    target_summary: &TargetSummary,
+    figures_path: &Path,
+    out: &Path,
+    example: &str,
+) -> serde_json::Value {
+    let rows: Vec<JsonRow> = readings.iter().map(JsonRow::of).collect();
+    let target_rows: Vec<TargetJsonRow> = target_readings.iter().map(TargetJsonRow::of).collect();
+    let t = TargetScene::default();
+    serde_json::json!({
+        "camera": {
+            "width": DEMO_WIDTH,
+            "height": DEMO_HEIGHT,
+            "focal_px": demo_focal_px(),
+            "hfov_deg": DEMO_HFOV_DEG,
+        },
+        "readings": rows,
+        "summary": summary,
+        "targets_camera": {
+            "width": t.width,
+            "height": t.height,
+            "focal_px": t.focal_px(),
+            "hfov_deg": t.hfov_deg,
+            "board_m": t.board_m,
+        },
+        "targets": target_rows,
+        "targets_summary": target_summary,
+        "paper_2008": PAPER_READINGS,
+        "figures": figures_path.display().to_string(),
+        "out": out.display().to_string(),
+        "example": example,
+    })
+}
+
 /// One baseline's pictures of the textured boards, and the rig they are measured with.
 struct DemoPair {
     left: GrayImage,
     right: GrayImage,
     rig: stereodist::Rig,
+}
+
+impl DemoPair {
+    /// Renders the pair at baseline `b` m; `left`, when given, is the left picture
+    /// already rendered (the same at every baseline).
+    fn render(scene: &Scene, b: f64, left: Option<GrayImage>) -> Result<DemoPair> {
+        let opts = demo_options(b);
+        let left = match left {
+            Some(l) => l,
+            None => render_view(scene, &opts, 0.0)
+                .with_context(|| format!("rendering the demo at B = {b} m"))?,
+        };
+        Ok(DemoPair {
+            right: render_right(scene, &opts)
+                .with_context(|| format!("rendering the demo at B = {b} m"))?,
+            rig: opts.rig()?,
+            left,
+        })
+    }
 }
 
 /// One kind of the paper's boards: its scene (the issue's: 1600×1200 px, 50°, 0.6 m

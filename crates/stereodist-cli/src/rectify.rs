@@ -12,9 +12,10 @@ use stereodist::calib::{
     needs_rectification, rectification_of, DistortionModel, Keys, TranslationUnit,
 };
 use stereodist::geometry::IDENTITY;
+use stereodist::io::LoadedPair;
 use stereodist::io::{check_target, write_all_atomic};
 use stereodist::output::decode_rgb;
-use stereodist::rectify::{remap, RectifyMap};
+use stereodist::rectify::{remap, RectifyMap, RectifyMaps};
 use stereodist::{load_pair, GrayImage, Length, Rectification, StereoCalibration};
 
 #[derive(Args, Debug)]
@@ -47,25 +48,7 @@ pub fn run(a: RectifyArgs) -> Result<()> {
         bail!("--calib: rectifying needs the pair's stereo calibration (e.g. OpenCV's stereoCalibrate YAML)");
     };
     let mut calib = load_calibration(calib_path)?;
-    let in_metres = match a.unit {
-        Some(unit) => {
-            calib.set_unit(unit)?;
-            true
-        }
-        None => calib.unit == TranslationUnit::Metres,
-    };
-    if !in_metres {
-        if let Some(rig) = &a.rig_out {
-            bail!(
-                "--rig-out {}: the translation of {} is not in metres; give the length of its unit with --unit (e.g. the chessboard square, 25mm)",
-                rig.display(),
-                calib_path.display()
-            );
-        }
-        // The rectifying rotations and cameras do not depend on the translation's
-        // scale; only the printed baseline does, and it is printed in the file's unit.
-        calib.unit = TranslationUnit::Metres;
-    }
+    let in_metres = translation_in_metres(&a, &mut calib, calib_path)?;
     let pair = load_pair(&a.left, &a.right)?;
     let (w, h) = (pair.left.width(), pair.left.height());
     let rect = rectification_of(&calib, w, h)
@@ -83,28 +66,9 @@ pub fn run(a: RectifyArgs) -> Result<()> {
     let left = remap(&pair.left, &maps.left);
     let right = remap(&pair.right, &maps.right);
     let (left_path, right_path) = (a.out.join("left.png"), a.out.join("right.png"));
-    // Colour pictures stay colour; grey ones (or a colour and a grey one) are written grey.
-    let colour = match (
-        decode_rgb(&pair.left_bytes, &a.left)?,
-        decode_rgb(&pair.right_bytes, &a.right)?,
-    ) {
-        (Some(l), Some(r)) => Some((l, r)),
-        _ => None,
-    };
-    let (left_png, right_png) = match &colour {
-        Some((l, r)) => (
-            l.remap(&maps.left).to_png(&left_path)?,
-            r.remap(&maps.right).to_png(&right_path)?,
-        ),
-        None => (left.to_png(&left_path)?, right.to_png(&right_path)?),
-    };
     let rig_toml = rectified_calibration(&rect, &calib).to_toml();
-    let mut files: Vec<(&std::path::Path, &[u8])> =
-        vec![(&left_path, &left_png), (&right_path, &right_png)];
-    if let Some(path) = &a.rig_out {
-        files.push((path, rig_toml.as_bytes()));
-    }
-    write_all_atomic(&files)?;
+    let rectified = [(&left, &left_path), (&right, &right_path)];
+    write_outputs(&a, &pair, &maps, rectified, &rig_toml)?;
 
     let mut s = String::new();
     let _ = writeln!(
@@ -161,6 +125,67 @@ pub fn run(a: RectifyArgs) -> Result<()> {
         let _ = writeln!(s, "  {}", p.display());
     }
     print!("{s}");
+    Ok(())
+}
+
+/// Whether the calibration's translation is in metres, after `--unit`; one that is not
+/// is marked as metres anyway (the rectifying rotations and cameras do not depend on
+/// its scale; only the printed baseline does, and it is printed in the file's unit),
+/// but then no rectified rig file can be written.
+fn translation_in_metres(
+    a: &RectifyArgs,
+    calib: &mut StereoCalibration,
+    calib_path: &std::path::Path,
+) -> Result<bool> {
+    let in_metres = match a.unit {
+        Some(unit) => {
+            calib.set_unit(unit)?;
+            true
+        }
+        None => calib.unit == TranslationUnit::Metres,
+    };
+    if !in_metres {
+        if let Some(rig) = &a.rig_out {
+            bail!(
+                "--rig-out {}: the translation of {} is not in metres; give the length of its unit with --unit (e.g. the chessboard square, 25mm)",
+                rig.display(),
+                calib_path.display()
+            );
+        }
+        calib.unit = TranslationUnit::Metres;
+    }
+    Ok(in_metres)
+}
+
+/// Writes the rectified pictures (in colour when both originals are; grey ones, or a
+/// colour and a grey one, are written grey) and the rectified rig file, all or nothing.
+fn write_outputs(
+    a: &RectifyArgs,
+    pair: &LoadedPair,
+    maps: &RectifyMaps,
+    [(left, left_path), (right, right_path)]: [(&GrayImage, &PathBuf); 2],
+    rig_toml: &str,
+) -> Result<()> {
+    let colour = match (
+        decode_rgb(&pair.left_bytes, &a.left)?,
+        decode_rgb(&pair.right_bytes, &a.right)?,
+    ) {
+        (Some(l), Some(r)) => Some((l, r)),
+        _ => None,
+    };
+    let (left_png, right_png) = match &colour {
+        Some((l, r)) => (
+            l.remap(&maps.left).to_png(left_path)?,
+            r.remap(&maps.right).to_png(right_path)?,
+        ),
+        None => (left.to_png(left_path)?, right.to_png(right_path)?),
+    };
+    let mut files: Vec<(&std::path::Path, &[u8])> =
+        vec![(left_path, &left_png), (right_path, &right_png)];
+    if let Some(path) = &a.rig_out {
+        files.push((path, rig_toml.as_bytes()));
+    }
+    write_all_atomic(&files)?;
     Ok(())
 }
 

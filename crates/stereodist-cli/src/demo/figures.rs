@@ -169,61 +169,84 @@ where
         )))?;
     }
     for s in &p.series {
-        let style = ShapeStyle::from(&s.colour).stroke_width(2);
         for r in &s.readings {
-            let x = r.baseline_m + s.offset_m;
-            match r.value {
-                Some((d, pm)) if d >= y_lo && d <= y_hi => {
-                    chart.draw_series(std::iter::once(ErrorBar::new_vertical(
-                        x,
-                        (d - pm).max(y_lo),
-                        d,
-                        (d + pm).min(y_hi),
-                        style,
-                        8,
-                    )))?;
-                    if s.ours {
-                        chart.draw_series(std::iter::once(Circle::new(
-                            (x, d),
-                            5,
-                            s.colour.filled(),
-                        )))?;
-                    } else {
-                        chart.draw_series(std::iter::once(Rectangle::new(
-                            [
-                                (x - 0.006, d - 0.006 * p.true_m),
-                                (x + 0.006, d + 0.006 * p.true_m),
-                            ],
-                            WHITE.filled(),
-                        )))?;
-                        chart.draw_series(std::iter::once(Rectangle::new(
-                            [
-                                (x - 0.006, d - 0.006 * p.true_m),
-                                (x + 0.006, d + 0.006 * p.true_m),
-                            ],
-                            style,
-                        )))?;
-                    }
-                }
-                Some((d, _)) => {
-                    // Off the axis: a triangle at the edge, pointing the way.
-                    let up = d > y_hi;
-                    let y = if up { y_hi } else { y_lo };
-                    let tip = if up { -9 } else { 9 };
-                    chart.draw_series(std::iter::once(
-                        EmptyElement::at((x, y))
-                            + Polygon::new(vec![(0, tip), (-6, 0), (6, 0)], s.colour.filled()),
-                    ))?;
-                }
-                None => {
-                    // No reliable distance: a cross on the bottom axis, no number.
-                    chart.draw_series(std::iter::once(Cross::new(
-                        (x, y_lo + 0.03 * (y_hi - y_lo)),
-                        6,
-                        s.colour.stroke_width(2),
-                    )))?;
-                }
+            draw_reading(&mut chart, p, s, r, (y_lo, y_hi))?;
+        }
+    }
+    Ok(())
+}
+
+/// The chart of one panel: baseline against distance, metres.
+type PanelChart<'a, DB> = ChartContext<
+    'a,
+    DB,
+    plotters::coord::cartesian::Cartesian2d<
+        plotters::coord::types::RangedCoordf64,
+        plotters::coord::types::RangedCoordf64,
+    >,
+>;
+
+/// One reading of a series: its error bar and mark inside the axis `y_lo..y_hi`, a
+/// triangle at the edge pointing the way when off it, a cross on the bottom axis when
+/// there is no reliable distance.
+fn draw_reading<DB: DrawingBackend>(
+    chart: &mut PanelChart<'_, DB>,
+    p: &Panel,
+    s: &Series,
+    r: &Reading,
+    (y_lo, y_hi): (f64, f64),
+) -> DrawResult
+where
+    DB::ErrorType: 'static,
+{
+    let style = ShapeStyle::from(&s.colour).stroke_width(2);
+    let x = r.baseline_m + s.offset_m;
+    match r.value {
+        Some((d, pm)) if d >= y_lo && d <= y_hi => {
+            chart.draw_series(std::iter::once(ErrorBar::new_vertical(
+                x,
+                (d - pm).max(y_lo),
+                d,
+                (d + pm).min(y_hi),
+                style,
+                8,
+            )))?;
+            if s.ours {
+                chart.draw_series(std::iter::once(Circle::new((x, d), 5, s.colour.filled())))?;
+            } else {
+                chart.draw_series(std::iter::once(Rectangle::new(
+                    [
+                        (x - 0.006, d - 0.006 * p.true_m),
+                        (x + 0.006, d + 0.006 * p.true_m),
+                    ],
+                    WHITE.filled(),
+                )))?;
+                chart.draw_series(std::iter::once(Rectangle::new(
+                    [
+                        (x - 0.006, d - 0.006 * p.true_m),
+                        (x + 0.006, d + 0.006 * p.true_m),
+                    ],
+                    style,
+                )))?;
             }
+        }
+        Some((d, _)) => {
+            // Off the axis: a triangle at the edge, pointing the way.
+            let up = d > y_hi;
+            let y = if up { y_hi } else { y_lo };
+            let tip = if up { -9 } else { 9 };
+            chart.draw_series(std::iter::once(
+                EmptyElement::at((x, y))
+                    + Polygon::new(vec![(0, tip), (-6, 0), (6, 0)], s.colour.filled()),
+            ))?;
+        }
+        None => {
+            // No reliable distance: a cross on the bottom axis, no number.
+            chart.draw_series(std::iter::once(Cross::new(
+                (x, y_lo + 0.03 * (y_hi - y_lo)),
+                6,
+                s.colour.stroke_width(2),
+            )))?;
         }
     }
     Ok(())
