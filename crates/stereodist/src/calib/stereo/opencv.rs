@@ -28,33 +28,7 @@ pub(super) fn opencv(
         p2: what(path, "P2"),
         size: what(path, "image_width/image_height"),
     };
-    let (width, height) = picture_size(items, path, &mut keys)?;
-    let t = items.vector(ti, &[3])?;
-    let rectified = rectified(items, path, width, height)?;
-    let unit = translation_unit(items)?;
-    let cal = StereoCalibration {
-        width,
-        height,
-        k1: items.mat(k1i)?,
-        d1: items.vector(d1i, DIST_LENGTHS)?,
-        k2: items.mat(k2i)?,
-        d2: items.vector(d2i, DIST_LENGTHS)?,
-        model: DistortionModel::BrownConrady,
-        r: items.mat(ri)?,
-        t: [t[0], t[1], t[2]],
-        unit,
-        rectified,
-        source: format!("{} {}", format.name(), path.display()),
-        keys,
-    };
-    cal.validate()?;
-    Ok(cal)
-}
-
-/// The picture size: `image_width` and `image_height` together, else `imageSize` (whose
-/// name then goes into `keys`), else unknown (0 × 0).
-fn picture_size(items: &Items, path: &Path, keys: &mut Keys) -> Result<(usize, usize)> {
-    let size = match (items.get("image_width"), items.get("image_height")) {
+    let (width, height) = match (items.get("image_width"), items.get("image_height")) {
         (Some(w), Some(h)) => (items.size_value(w)?, items.size_value(h)?),
         (Some(_), None) => {
             return Err(Error::invalid(
@@ -84,44 +58,38 @@ fn picture_size(items: &Items, path: &Path, keys: &mut Keys) -> Result<(usize, u
             None => (0, 0),
         },
     };
-    Ok(size)
-}
-
-/// The rectification `R1 R2 P1 P2` (and `Q`), which come together or not at all.
-fn rectified(items: &Items, path: &Path, width: usize, height: usize) -> Result<Option<Rectified>> {
+    let t = items.vector(ti, &[3])?;
     let rect_keys = ["R1", "R2", "P1", "P2"];
     let present: Vec<&str> = rect_keys
         .iter()
         .copied()
         .filter(|k| items.get(k).is_some())
         .collect();
-    if present.is_empty() {
-        return Ok(None);
-    }
-    let get = |key: &str| {
-        items.get(key).ok_or_else(|| {
-            Error::invalid(
-                what(path, key),
-                format!(
-                    "missing key (R1, R2, P1 and P2 come together; found {})",
-                    present.join(", ")
-                ),
-            )
+    let rectified = if present.is_empty() {
+        None
+    } else {
+        let get = |key: &str| {
+            items.get(key).ok_or_else(|| {
+                Error::invalid(
+                    what(path, key),
+                    format!(
+                        "missing key (R1, R2, P1 and P2 come together; found {})",
+                        present.join(", ")
+                    ),
+                )
+            })
+        };
+        Some(Rectified {
+            width,
+            height,
+            r1: items.mat(get("R1")?)?,
+            r2: items.mat(get("R2")?)?,
+            p1: items.mat(get("P1")?)?,
+            p2: items.mat(get("P2")?)?,
+            q: items.get("Q").map(|q| items.mat(q)).transpose()?,
         })
     };
-    Ok(Some(Rectified {
-        width,
-        height,
-        r1: items.mat(get("R1")?)?,
-        r2: items.mat(get("R2")?)?,
-        p1: items.mat(get("P1")?)?,
-        p2: items.mat(get("P2")?)?,
-        q: items.get("Q").map(|q| items.mat(q)).transpose()?,
-    }))
-}
-
-/// `translation_unit`: `stereodist calibrate` writes `"m"`; OpenCV's files say nothing.
-fn translation_unit(items: &Items) -> Result<TranslationUnit> {
+    // `stereodist calibrate` writes `translation_unit: "m"`; OpenCV's files say nothing.
     let unit = match items.get("translation_unit") {
         None => TranslationUnit::Unknown,
         Some(u) => match items.text(u)?.as_str() {
@@ -134,5 +102,21 @@ fn translation_unit(items: &Items) -> Result<TranslationUnit> {
             }
         },
     };
-    Ok(unit)
+    let cal = StereoCalibration {
+        width,
+        height,
+        k1: items.mat(k1i)?,
+        d1: items.vector(d1i, DIST_LENGTHS)?,
+        k2: items.mat(k2i)?,
+        d2: items.vector(d2i, DIST_LENGTHS)?,
+        model: DistortionModel::BrownConrady,
+        r: items.mat(ri)?,
+        t: [t[0], t[1], t[2]],
+        unit,
+        rectified,
+        source: format!("{} {}", format.name(), path.display()),
+        keys,
+    };
+    cal.validate()?;
+    Ok(cal)
 }

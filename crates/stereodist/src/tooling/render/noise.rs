@@ -203,57 +203,72 @@ impl PreparedNoise {
                     }
                 }
             } else {
-                // The rays straddle cells: hash the few lattice points they need once.
-                let (mut x_lo, mut x_hi, mut y_lo, mut y_hi) =
-                    (i32::MAX, i32::MIN, i32::MAX, i32::MIN);
-                for i in 0..kk {
-                    let (c, u) = floor_split_f32(fx[i]);
-                    (cx[i], fx[i]) = (c, u);
-                    let (c, u) = floor_split_f32(fy[i]);
-                    (cy[i], fy[i]) = (c, u);
-                    x_lo = x_lo.min(cx[i]);
-                    x_hi = x_hi.max(cx[i]);
-                    y_lo = y_lo.min(cy[i]);
-                    y_hi = y_hi.max(cy[i]);
-                }
-                let (nx, ny) = (x_hi as i64 - x_lo as i64 + 2, y_hi as i64 - y_lo as i64 + 2);
-                let mut grid = [(0.0f32, 0.0f32); 16];
-                let small = nx * ny <= 16;
-                if small {
-                    for j in 0..ny as i32 {
-                        for i in 0..nx as i32 {
-                            let h = hash2(
-                                ix0.wrapping_add(x_lo + i),
-                                iy0.wrapping_add(y_lo + j),
-                                o.seed,
-                            );
-                            grid[(j as i64 * nx + i as i64) as usize] =
-                                GRADIENTS[(h & 15) as usize];
-                        }
-                    }
-                }
-                let nx = nx as usize;
-                for c in (0..kk).step_by(LANES) {
-                    for (l, a) in acc.iter_mut().enumerate() {
-                        let i = c + l;
-                        let g = if small {
-                            let base = (cy[i] - y_lo) as usize * nx + (cx[i] - x_lo) as usize;
-                            [
-                                grid[base],
-                                grid[base + 1],
-                                grid[base + nx],
-                                grid[base + nx + 1],
-                            ]
-                        } else {
-                            cell_gradients(ix0.wrapping_add(cx[i]), iy0.wrapping_add(cy[i]), o.seed)
-                        };
-                        *a += wt[i] * interpolate_cell(&g, fx[i], fy[i]);
-                    }
-                }
+                let (rays, cells) = ([&mut *fx, &mut *fy], [&mut *cx, &mut *cy]);
+                straddling_sum(o, (ix0, iy0), kk, rays, cells, wt, &mut acc);
             }
             sum += o.amplitude * ((acc[0] + acc[1]) + (acc[2] + acc[3]));
         }
         k as f32 * self.mean + self.contrast * sum * std::f32::consts::SQRT_2
+    }
+}
+
+/// Adds octave `o`'s weighted noise at rays `0..kk` to `acc` (lane by lane) when the
+/// rays straddle lattice cells: the few lattice points they need, around the first
+/// ray's cell `(ix0, iy0)`, are hashed once. `fx`, `fy` hold the rays' positions
+/// relative to that cell and are left holding their fractions within their own cells,
+/// `cx`, `cy` those cells.
+fn straddling_sum(
+    o: &Octave,
+    (ix0, iy0): (i32, i32),
+    kk: usize,
+    [fx, fy]: [&mut [f32; MAX_RAYS]; 2],
+    [cx, cy]: [&mut [i32; MAX_RAYS]; 2],
+    wt: &[f32; MAX_RAYS],
+    acc: &mut [f32; LANES],
+) {
+    let (mut x_lo, mut x_hi, mut y_lo, mut y_hi) = (i32::MAX, i32::MIN, i32::MAX, i32::MIN);
+    for i in 0..kk {
+        let (c, u) = floor_split_f32(fx[i]);
+        (cx[i], fx[i]) = (c, u);
+        let (c, u) = floor_split_f32(fy[i]);
+        (cy[i], fy[i]) = (c, u);
+        x_lo = x_lo.min(cx[i]);
+        x_hi = x_hi.max(cx[i]);
+        y_lo = y_lo.min(cy[i]);
+        y_hi = y_hi.max(cy[i]);
+    }
+    let (nx, ny) = (x_hi as i64 - x_lo as i64 + 2, y_hi as i64 - y_lo as i64 + 2);
+    let mut grid = [(0.0f32, 0.0f32); 16];
+    let small = nx * ny <= 16;
+    if small {
+        for j in 0..ny as i32 {
+            for i in 0..nx as i32 {
+                let h = hash2(
+                    ix0.wrapping_add(x_lo + i),
+                    iy0.wrapping_add(y_lo + j),
+                    o.seed,
+                );
+                grid[(j as i64 * nx + i as i64) as usize] = GRADIENTS[(h & 15) as usize];
+            }
+        }
+    }
+    let nx = nx as usize;
+    for c in (0..kk).step_by(LANES) {
+        for (l, a) in acc.iter_mut().enumerate() {
+            let i = c + l;
+            let g = if small {
+                let base = (cy[i] - y_lo) as usize * nx + (cx[i] - x_lo) as usize;
+                [
+                    grid[base],
+                    grid[base + 1],
+                    grid[base + nx],
+                    grid[base + nx + 1],
+                ]
+            } else {
+                cell_gradients(ix0.wrapping_add(cx[i]), iy0.wrapping_add(cy[i]), o.seed)
+            };
+            *a += wt[i] * interpolate_cell(&g, fx[i], fy[i]);
+        }
     }
 }
 
