@@ -6,7 +6,7 @@ use clap::{Args, Subcommand};
 use std::path::PathBuf;
 use stereodist::calib::{dataset_summary, load_any, load_ros_pair, load_stereo_calib, Calibration};
 use stereodist::io::write_atomic;
-use stereodist::{Length, StereoCalibration};
+use stereodist::{CommandLine, Length, StereoCalibration};
 
 #[derive(Args, Debug)]
 pub struct RigArgs {
@@ -91,7 +91,7 @@ pub fn run(a: RigArgs) -> Result<()> {
                             path.display()
                         );
                     }
-                    print!("{}", dataset_summary(&text, &path, size)?);
+                    print!("{}", dataset_summary(&text, &path, size, &CommandLine)?);
                     return Ok(());
                 }
             }

@@ -26,7 +26,7 @@ impl InputNames for Form {
             Input::Layout => "the field layout (parallel, cross or over-under)".into(),
             Input::KnownScale => "a known distance or length (the page's \"set scale\")".into(),
             // Uploads take no calibration file: no way to offer.
-            Input::Calib => String::new(),
+            Input::Calib | Input::Unit => String::new(),
             other => format!("the field {}", field(other)),
         }
     }

@@ -168,6 +168,16 @@ pub enum Input {
     Point(usize),
     /// A point of known distance or an object of known length, which sets the scale.
     KnownScale,
+    /// The length of a calibration file's translation unit (its target's square).
+    Unit,
+    /// The pictures' size, for a calibration that does not state it.
+    PictureSize,
+    /// A point of known distance.
+    KnownDistance,
+    /// Two points a known length apart.
+    KnownLength,
+    /// A point at infinity.
+    FarAt,
 }
 
 impl Input {
@@ -192,6 +202,11 @@ impl Input {
             Input::MaxDisp => "largest disparity".into(),
             Input::Point(i) => format!("point {}", i + 1),
             Input::KnownScale => "a known distance or length".into(),
+            Input::Unit => "length of the translation's unit".into(),
+            Input::PictureSize => "picture size".into(),
+            Input::KnownDistance => "known distance".into(),
+            Input::KnownLength => "known length".into(),
+            Input::FarAt => "point at infinity".into(),
         }
     }
 }
@@ -232,6 +247,11 @@ impl InputNames for CommandLine {
             Input::MaxDisp => "--max-disp".into(),
             Input::Point(i) => format!("point {}", i + 1),
             Input::KnownScale => "--known-distance or --known-length".into(),
+            Input::Unit => "--unit".into(),
+            Input::PictureSize => "--size".into(),
+            Input::KnownDistance => "--known-distance".into(),
+            Input::KnownLength => "--known-length".into(),
+            Input::FarAt => "--far-at".into(),
         }
     }
 
@@ -244,6 +264,8 @@ impl InputNames for CommandLine {
             }
             Input::Calib => "--calib FILE".into(),
             Input::Layout => "--sbs parallel|cross or --over-under".into(),
+            Input::Unit => "`stereodist rig convert FILE --unit 25mm -o rig.toml`".into(),
+            Input::PictureSize => "--size WxH".into(),
             other => self.name(other),
         }
     }

@@ -532,7 +532,11 @@ fn decide(
             "the dense map has no reliable value here either".to_string(),
         ),
     };
-    let mut out = to_measurement(rig, p, m, false, method);
+    with_note(to_measurement(rig, p, m, false, method), note)
+}
+
+/// The measurement with `note` after its own note (if any).
+fn with_note(mut out: Measurement, note: String) -> Measurement {
     if out.note.is_empty() {
         out.note = note;
     } else if !note.is_empty() {

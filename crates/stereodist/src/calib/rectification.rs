@@ -3,7 +3,7 @@
 
 use crate::calib::{DistortionModel, StereoCalibration, TranslationUnit};
 use crate::camera::Intrinsics;
-use crate::error::{Error, Result};
+use crate::error::{Error, Input, Message, Result};
 use crate::geometry::Mat3;
 use crate::rectify::{stereo_rectify, Distortion, Rectification};
 
@@ -52,9 +52,15 @@ pub fn rectification_of(
 ) -> Result<Rectification> {
     calib.check_size(width, height)?;
     if calib.unit != TranslationUnit::Metres {
-        return Err(Error::invalid(
-            calib.source.clone(),
-            "the translation T is not in metres (OpenCV's is in the calibration target's units): convert the file with `stereodist rig convert FILE --unit 25mm -o rig.toml`, giving the square size",
+        return Err(Error::input_err(
+            Input::Unit,
+            Message::new()
+                .text(format!(
+                    "{}: the translation T is not in metres (OpenCV's is in the calibration target's units): convert the file with ",
+                    calib.source
+                ))
+                .how(Input::Unit)
+                .text(", giving the square size"),
         ));
     }
     stereo_rectify(

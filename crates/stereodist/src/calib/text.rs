@@ -5,7 +5,7 @@
 //! [`CalibFormat`], a line in [`CalibFormat::detect`] and a parser returning a [`Rig`].
 
 use crate::camera::{CameraSource, Intrinsics, Rig};
-use crate::error::{Error, Result};
+use crate::error::{Error, Input, InputNames, Message, Result};
 use crate::units::Length;
 use std::path::Path;
 
@@ -91,20 +91,10 @@ pub fn parse_calib(text: &str, path: &Path, width: usize, height: usize) -> Resu
     cams.into_rig(format, path, width, height)
 }
 
-/// A rectified dataset's calibration (Middlebury `calib.txt`, KITTI `P2`/`P3`) in
-/// words, as `rig show` prints it. The rig of such a file depends on the pictures'
-/// size (the principal points must lie inside them, the fields of view span them):
-/// `size` when given, else the size a Middlebury file states (`width=`, `height=`),
-/// else one assumed to have the principal point at its centre; the summary says which.
-pub fn dataset_summary(text: &str, path: &Path, size: Option<(usize, usize)>) -> Result<String> {
-    use std::fmt::Write;
-    let format = CalibFormat::detect(text).ok_or_else(|| {
-        Error::invalid(
-            path.display().to_string(),
-            "not a dataset calibration: expected Middlebury calib.txt (cam0=, cam1=, baseline=) or KITTI calib (P2:, P3:)",
-        )
-    })?;
-    let stated = match format {
+/// The pictures' size a Middlebury file states (`width=` and `height=`, both whole
+/// numbers ≥ 1); KITTI files state none.
+fn stated_size(format: CalibFormat, text: &str, path: &Path) -> Option<(usize, usize)> {
+    match format {
         CalibFormat::Middlebury => {
             let v = |key| middlebury_value(text, path, key).ok();
             match (v("width"), v("height")) {
@@ -117,7 +107,29 @@ pub fn dataset_summary(text: &str, path: &Path, size: Option<(usize, usize)>) ->
             }
         }
         CalibFormat::KittiObject => None,
-    };
+    }
+}
+
+/// A rectified dataset's calibration (Middlebury `calib.txt`, KITTI `P2`/`P3`) in
+/// words, as `rig show` prints it. The rig of such a file depends on the pictures'
+/// size (the principal points must lie inside them, the fields of view span them):
+/// `size` when given, else the size a Middlebury file states (`width=`, `height=`),
+/// else one assumed to have the principal point at its centre; the summary says which,
+/// and how to give the size in `names`' words.
+pub fn dataset_summary(
+    text: &str,
+    path: &Path,
+    size: Option<(usize, usize)>,
+    names: &dyn InputNames,
+) -> Result<String> {
+    use std::fmt::Write;
+    let format = CalibFormat::detect(text).ok_or_else(|| {
+        Error::invalid(
+            path.display().to_string(),
+            "not a dataset calibration: expected Middlebury calib.txt (cam0=, cam1=, baseline=) or KITTI calib (P2:, P3:)",
+        )
+    })?;
+    let stated = stated_size(format, text, path);
     let (w, h, how) = match (size, stated) {
         (Some((w, h)), _) => (w, h, "as given".to_string()),
         (None, Some((w, h))) => (w, h, "from the file's width and height".to_string()),
@@ -153,9 +165,13 @@ pub fn dataset_summary(text: &str, path: &Path, size: Option<(usize, usize)>) ->
             (
                 w,
                 h,
-                format!(
-                    "not stated in the file: assumed {w}x{h} px (principal point at the centre); give --size WxH for your pictures"
-                ),
+                Message::new()
+                    .text(format!(
+                        "not stated in the file: assumed {w}x{h} px (principal point at the centre); give "
+                    ))
+                    .how(Input::PictureSize)
+                    .text(" for your pictures")
+                    .render(names),
             )
         }
     };

@@ -105,7 +105,7 @@ impl Status {
             Status::LowTexture => "low texture: too little detail to match — pick a point with visible detail",
             Status::Ambiguous => "ambiguous: a repeated pattern — try a larger area or another point",
             Status::Inconsistent => "inconsistent: matching back lands elsewhere — the point may be hidden in the right picture",
-            Status::OutOfRange => "out of range: the best match is at the edge of the search — widen --min-disp/--max-disp",
+            Status::OutOfRange => "out of range: the best match is at the edge of the search — widen the disparity range searched",
             Status::Border => "border: too near the picture's edge for a window",
             Status::Infinite => "infinite: no measurable disparity — too far away, or the pictures are swapped",
         }

@@ -10,6 +10,7 @@
 //! the corner disparities widened by a margin, and it goes below zero only where
 //! corners say the scene does.
 
+use crate::error::{CommandLine, Input, InputNames, Message};
 use crate::image::GrayImage;
 use crate::prepare::PreparedPair;
 use crate::rectify::{sparse_matches, CornerMatch};
@@ -92,11 +93,10 @@ impl DisparityRange {
 }
 
 /// Why no range could be estimated.
-#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[derive(Debug, Clone, PartialEq)]
 #[non_exhaustive]
 pub enum RangeError {
     /// The pictures are too small to find corners in.
-    #[error("disparity range: pictures of {width}x{height} px are too small to estimate it, need at least 32x32; give --min-disp and --max-disp")]
     TooSmall {
         /// Width, px.
         width: usize,
@@ -105,7 +105,6 @@ pub enum RangeError {
     },
     /// Too few corners could be matched (a plain or tiny picture, pictures that do
     /// not overlap).
-    #[error("disparity range: only {matches} of {features} corners matched, need at least {needed}; the pictures may have too little texture or not overlap; give --min-disp and --max-disp")]
     TooFewMatches {
         /// Corners matched.
         matches: usize,
@@ -115,6 +114,39 @@ pub enum RangeError {
         needed: usize,
     },
 }
+
+impl RangeError {
+    /// The one-line message with `names`' words for the range's ends (`Display` uses
+    /// [`CommandLine`]'s).
+    pub fn describe(&self, names: &dyn InputNames) -> String {
+        let give = Message::new()
+            .text("give ")
+            .how(Input::MinDisp)
+            .text(" and ")
+            .how(Input::MaxDisp)
+            .render(names);
+        match self {
+            RangeError::TooSmall { width, height } => format!(
+                "disparity range: pictures of {width}x{height} px are too small to estimate it, need at least 32x32; {give}"
+            ),
+            RangeError::TooFewMatches {
+                matches,
+                features,
+                needed,
+            } => format!(
+                "disparity range: only {matches} of {features} corners matched, need at least {needed}; the pictures may have too little texture or not overlap; {give}"
+            ),
+        }
+    }
+}
+
+impl std::fmt::Display for RangeError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(&self.describe(&CommandLine))
+    }
+}
+
+impl std::error::Error for RangeError {}
 
 /// Settings of [`estimate_disparity_range`].
 #[derive(Debug, Clone, PartialEq)]

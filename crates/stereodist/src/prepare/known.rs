@@ -12,6 +12,7 @@
 //! scatter when there are more references than unknowns).
 
 use crate::camera::{CameraSource, Rig};
+use crate::error::{Input, Message};
 use crate::matching::Status;
 use crate::measure::{MeasureOptions, Measurement};
 use crate::pixel::LeftPx;
@@ -96,8 +97,8 @@ pub enum KnownError {
         found: usize,
         /// What was to be solved, in words.
         unknowns: String,
-        /// What to add.
-        hint: String,
+        /// What to add, naming the inputs (`Display` in the command line's words).
+        hint: Message,
     },
     /// The references do not tell the unknowns apart (two distances nearly alike), or
     /// the solution puts a reference behind the cameras.
@@ -195,6 +196,89 @@ pub fn solve_known(
     measured: &[Vec<Measurement>],
     baseline_known: bool,
 ) -> Result<Solved, KnownError> {
+    let Unknowns {
+        solve_b,
+        solve_d,
+        words: unknowns,
+        distances: n_dist,
+    } = unknowns_of(known, baseline_known)?;
+    let needed = solve_b as usize + solve_d as usize;
+    if measured.len() != known.len() {
+        return Err(KnownError::Measure(format!(
+            "{} references but {} measured",
+            known.len(),
+            measured.len()
+        )));
+    }
+    let obs = observe(known, measured, probe)?;
+    let residuals = |b: f64, doffs: f64| -> Vec<f64> {
+        known
+            .iter()
+            .zip(&obs)
+            .map(|(k, o)| residual(&k.kind, o, b, doffs))
+            .collect()
+    };
+    let mut theta = [rig.baseline_m, rig.doffs()];
+    // Distances and far points are linear in (B, doffs): start from their solution
+    // where they fix the unknowns, else from the rig.
+    if let Some(t) = linear_start(known, &obs, solve_b, solve_d, theta) {
+        theta = t;
+    }
+    if solve_b && n_dist == 0 {
+        // Lengths alone: B in proportion.
+        if let Some(b) = length_start(known, &obs, theta[1]) {
+            theta[0] = b;
+        }
+    }
+    let (theta, cov) = gauss_newton(&residuals, theta, [solve_b, solve_d], &unknowns)?;
+    let r = residuals(theta[0], theta[1]);
+    let chi2: f64 = r.iter().map(|v| v * v).sum();
+    let dof = r.len().saturating_sub(needed);
+    let inflate = if dof > 0 {
+        (chi2 / dof as f64).max(1.0)
+    } else {
+        1.0
+    };
+    let [b, doffs] = theta;
+    let behind = known.iter().zip(&obs).any(|(k, o)| {
+        !matches!(k.kind, KnownKind::Far { .. }) && o.d.iter().any(|d| d + doffs <= 0.0)
+    });
+    if !(b.is_finite() && b > 0.0 && doffs.is_finite())
+        || behind
+        || r.iter().any(|v| !v.is_finite())
+    {
+        return Err(KnownError::Unsolvable {
+            unknowns,
+            message: format!(
+                "the best fit (baseline {b:.4} m, frame shift {doffs:.2} px) puts a reference at or beyond infinity; check the references' values and units"
+            ),
+        });
+    }
+    Ok(Solved {
+        baseline_m: b,
+        baseline_sigma_m: solve_b.then(|| (cov[0][0] * inflate).max(0.0).sqrt()),
+        doffs_px: doffs,
+        doffs_sigma_px: solve_d.then(|| (cov[1][1] * inflate).max(0.0).sqrt()),
+        references: known.len(),
+        chi_rms: if dof > 0 {
+            (chi2 / dof as f64).sqrt()
+        } else {
+            0.0
+        },
+    })
+}
+
+/// What the references are to solve, and how many distances are among them.
+struct Unknowns {
+    solve_b: bool,
+    solve_d: bool,
+    /// The unknowns in words, for messages.
+    words: String,
+    distances: usize,
+}
+
+/// What the references solve (see [`solve_known`]); refuses too few of them.
+fn unknowns_of(known: &[Known], baseline_known: bool) -> Result<Unknowns, KnownError> {
     let n_dist = count(known, |k| matches!(k, KnownKind::Distance { .. }));
     let n_len = count(known, |k| matches!(k, KnownKind::Length { .. }));
     let n_far = count(known, |k| matches!(k, KnownKind::Far { .. }));
@@ -215,23 +299,44 @@ pub fn solve_known(
         return Err(KnownError::TooFew {
             found: known.len(),
             unknowns,
-            hint: "a point at infinity gives no scale: give --baseline, a --known-distance or a --known-length".into(),
+            hint: Message::new()
+                .text("a point at infinity gives no scale: give ")
+                .name(Input::Baseline)
+                .text(", a ")
+                .name(Input::KnownDistance)
+                .text(" or a ")
+                .name(Input::KnownLength),
         });
     }
     if known.len() < needed {
         return Err(KnownError::TooFew {
             found: known.len(),
             unknowns,
-            hint: "give another --known-distance, or --baseline, or a --far-at".into(),
+            hint: Message::new()
+                .text("give another ")
+                .name(Input::KnownDistance)
+                .text(", or ")
+                .name(Input::Baseline)
+                .text(", or a ")
+                .name(Input::FarAt),
         });
     }
-    if measured.len() != known.len() {
-        return Err(KnownError::Measure(format!(
-            "{} references but {} measured",
-            known.len(),
-            measured.len()
-        )));
-    }
+    Ok(Unknowns {
+        solve_b,
+        solve_d,
+        words: unknowns,
+        distances: n_dist,
+    })
+}
+
+/// Each reference's points as observed: disparity, its σ (at least 0.001 px) and the
+/// ray through it per unit of disparity in the probe rig; refuses a point that did not
+/// match ok.
+fn observe(
+    known: &[Known],
+    measured: &[Vec<Measurement>],
+    probe: &Rig,
+) -> Result<Vec<Observed>, KnownError> {
     let mut obs = Vec::new();
     for (k, ms) in known.iter().zip(measured) {
         check_values(k)?;
@@ -262,26 +367,17 @@ pub fn solve_known(
         }
         obs.push(o);
     }
-    let residuals = |b: f64, doffs: f64| -> Vec<f64> {
-        known
-            .iter()
-            .zip(&obs)
-            .map(|(k, o)| residual(&k.kind, o, b, doffs))
-            .collect()
-    };
-    let mut theta = [rig.baseline_m, rig.doffs()];
-    // Distances and far points are linear in (B, doffs): start from their solution
-    // where they fix the unknowns, else from the rig.
-    if let Some(t) = linear_start(known, &obs, solve_b, solve_d, theta) {
-        theta = t;
-    }
-    if solve_b && n_dist == 0 {
-        // Lengths alone: B in proportion.
-        if let Some(b) = length_start(known, &obs, theta[1]) {
-            theta[0] = b;
-        }
-    }
-    let free = [solve_b, solve_d];
+    Ok(obs)
+}
+
+/// Gauss–Newton on the residuals in (baseline, frame shift) from `theta`, moving only
+/// the `free` ones, with step halving; the solution and its covariance (unscaled).
+fn gauss_newton(
+    residuals: &dyn Fn(f64, f64) -> Vec<f64>,
+    mut theta: [f64; 2],
+    free: [bool; 2],
+    unknowns: &str,
+) -> Result<([f64; 2], [[f64; 2]; 2]), KnownError> {
     let mut cov = [[0.0; 2]; 2];
     for _ in 0..30 {
         let r0 = residuals(theta[0], theta[1]);
@@ -318,7 +414,7 @@ pub fn solve_known(
         }
         let Some(inv) = inverse2(a) else {
             return Err(KnownError::Unsolvable {
-                unknowns,
+                unknowns: unknowns.to_string(),
                 message: "the references say the same thing (two distances nearly alike, or points that do not move with the unknown); give references at clearly different distances".into(),
             });
         };
@@ -344,41 +440,7 @@ pub fn solve_known(
             break;
         }
     }
-    let r = residuals(theta[0], theta[1]);
-    let chi2: f64 = r.iter().map(|v| v * v).sum();
-    let dof = r.len().saturating_sub(needed);
-    let inflate = if dof > 0 {
-        (chi2 / dof as f64).max(1.0)
-    } else {
-        1.0
-    };
-    let [b, doffs] = theta;
-    let behind = known.iter().zip(&obs).any(|(k, o)| {
-        !matches!(k.kind, KnownKind::Far { .. }) && o.d.iter().any(|d| d + doffs <= 0.0)
-    });
-    if !(b.is_finite() && b > 0.0 && doffs.is_finite())
-        || behind
-        || r.iter().any(|v| !v.is_finite())
-    {
-        return Err(KnownError::Unsolvable {
-            unknowns,
-            message: format!(
-                "the best fit (baseline {b:.4} m, frame shift {doffs:.2} px) puts a reference at or beyond infinity; check the references' values and units"
-            ),
-        });
-    }
-    Ok(Solved {
-        baseline_m: b,
-        baseline_sigma_m: solve_b.then(|| (cov[0][0] * inflate).max(0.0).sqrt()),
-        doffs_px: doffs,
-        doffs_sigma_px: solve_d.then(|| (cov[1][1] * inflate).max(0.0).sqrt()),
-        references: known.len(),
-        chi_rms: if dof > 0 {
-            (chi2 / dof as f64).sqrt()
-        } else {
-            0.0
-        },
-    })
+    Ok((theta, cov))
 }
 
 fn count(known: &[Known], f: impl Fn(&KnownKind) -> bool) -> usize {

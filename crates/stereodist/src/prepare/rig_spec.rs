@@ -112,7 +112,7 @@ impl RigSpec {
                 rig.left,
                 rig.right,
                 b,
-                CameraSource(format!("{}, baseline from --baseline", rig.source)),
+                CameraSource(format!("{}, baseline as given", rig.source)),
             )?;
         }
         if let Some(f) = self.focal {

@@ -66,7 +66,7 @@
 
 use crate::calib::{entries, read_calib_text};
 use crate::camera::{CameraSource, Intrinsics, Rig};
-use crate::error::{Error, Result};
+use crate::error::{Error, Input, Message, Result};
 use crate::geometry::{mat3_mul, mat3_transpose, mat3_vec, rodrigues, rotation_vector, Mat3};
 use crate::units::Length;
 use std::fmt::Write as _;
@@ -345,27 +345,33 @@ impl StereoCalibration {
     /// scale a correct baseline wrong, and for a length that makes the baseline
     /// implausible; otherwise [`StereoCalibration::scale_translation`].
     pub fn set_unit(&mut self, unit: Length) -> Result<()> {
+        let unit_err = |message: Message| Error::input_err(Input::Unit, message);
         if self.unit == TranslationUnit::Metres {
-            return Err(Error::invalid(
-                "--unit",
-                format!(
-                    "{}: the translation is already in metres; --unit is only for files in the calibration target's unit (OpenCV)",
-                    self.source
-                ),
+            return Err(unit_err(
+                Message::new()
+                    .name(Input::Unit)
+                    .text(format!(
+                        ": {}: the translation is already in metres; ",
+                        self.source
+                    ))
+                    .name(Input::Unit)
+                    .text(" is only for files in the calibration target's unit (OpenCV)"),
             ));
         }
         let m = unit.m();
         if !(m.is_finite() && m > 0.0) {
-            return Err(Error::invalid(
-                "--unit",
-                format!("expected a length > 0, found {m} m"),
+            return Err(unit_err(
+                Message::new()
+                    .name(Input::Unit)
+                    .text(format!(": expected a length > 0, found {m} m")),
             ));
         }
         self.scale_translation(unit);
         self.check_plausible().map_err(|e| {
-            Error::invalid(
-                "--unit",
-                format!("{} with {m} m per unit: {e}", self.source),
+            unit_err(
+                Message::new()
+                    .name(Input::Unit)
+                    .text(format!(": {} with {m} m per unit: {e}", self.source)),
             )
         })
     }
