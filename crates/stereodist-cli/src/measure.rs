@@ -304,8 +304,8 @@ pub struct KnownArgs {
     /// the distance is the depth along the camera's axis, as distance_m). With no
     /// --baseline it solves the baseline; with one, the frames' horizontal shift
     /// (the principal points' difference, as a Nintendo 3DS stores its frames); two
-    /// solve both. May repeat. The solved values and their σ are printed on stderr
-    /// and in the JSON's `solved`.
+    /// solve both. May repeat. The solved values and their σ are reported (measure:
+    /// on stderr and in the JSON's `solved`; depth: in its summary).
     #[arg(long = "known-distance", value_name = "X,Y=DIST", value_parser = parse_known_distance, allow_hyphen_values = true)]
     pub distance: Vec<(f64, f64, Length)>,
     /// Two points whose 3-D distance is known, X1,Y1:X2,Y2=LENGTH with a unit (e.g.
@@ -406,15 +406,16 @@ pub fn prepare_for_known(
     }
 }
 
-/// Solves the references on `pair` searched with `opts`, and returns the rig to measure with (the pair's reporting rig with the
-/// solution) and the solution.
+/// Solves the references on `pair` searched with `opts`, and returns `rig` (the pair's
+/// rig, or its reporting rig) with the solution, and the solution: `measure`, `depth`
+/// and `batch` scale their metres with it.
 pub fn solve_references(
     pair: &PreparedPair,
+    rig: Rig,
     known: &[Known],
     opts: &MeasureOptions,
     baseline_known: bool,
 ) -> Result<(Rig, Option<Solved>)> {
-    let rig = pair.reporting_rig();
     if known.is_empty() {
         return Ok((rig, None));
     }
@@ -547,14 +548,19 @@ pub fn run(a: MeasureArgs) -> Result<()> {
     let w = pair.left().width();
     let (range, mut notes) = resolve_range(&pair, a.matching.given_range(w));
     let opts = a.matching.options_in((range.min_px, range.max_px));
-    let (rig, solved) = solve_references(&pair, &known, &opts, baseline_known)?;
+    let (rig, solved) =
+        solve_references(&pair, pair.reporting_rig(), &known, &opts, baseline_known)?;
     // A big points file takes minutes: say so on a terminal while it runs.
     let progress = (points.len() >= 100).then(|| {
         let bar = crate::progress::Bar::new();
-        bar.spin(&format!("measuring {} points", points.len()));
+        bar.measured(&format!("measuring {} points", points.len()));
         bar
     });
-    let mut results = measure_prepared_with(&pair, &rig, points, &opts)?;
+    let mut results = measure_prepared_with(&pair, &rig, points, &opts, &|share| {
+        if let Some(bar) = &progress {
+            bar.set(share);
+        }
+    })?;
     drop(progress);
     if !a.boxes.is_empty() {
         results.extend(
@@ -600,7 +606,7 @@ pub fn measure_prepared(
     opts: &MeasureOptions,
 ) -> Result<(Rig, Vec<Measurement>)> {
     let rig = pair.reporting_rig();
-    let results = measure_prepared_with(pair, &rig, points, opts)?;
+    let results = measure_prepared_with(pair, &rig, points, opts, &|_| {})?;
     Ok((rig, results))
 }
 
@@ -611,6 +617,7 @@ pub fn measure_prepared_with(
     rig: &Rig,
     points: Vec<PointArg>,
     opts: &MeasureOptions,
+    progress: &(dyn Fn(f64) + Sync),
 ) -> Result<Vec<Measurement>> {
     let (w, h) = (pair.left().width(), pair.left().height());
     let pixels: Vec<LeftPx> = points.iter().map(|p| LeftPx::new(p.x, p.y)).collect();
@@ -620,7 +627,7 @@ pub fn measure_prepared_with(
     let mut results = if pixels.is_empty() {
         Vec::new()
     } else {
-        pair.measure_with_rig(rig, &pixels, opts)?
+        pair.measure_with_rig_progress(rig, &pixels, opts, progress)?
     };
     for (m, p) in results.iter_mut().zip(points) {
         m.label = p.label;
