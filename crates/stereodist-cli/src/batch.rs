@@ -485,11 +485,71 @@ fn run_item(item: &Item, base: &Path, d: &Defaults, out: &Path) -> Outcome {
         }
         let mut measurements = Vec::new();
         if !job.points.is_empty() || !job.boxes.is_empty() {
-            measurements = measure_item(&pair, job.points, &job.boxes, &job.matching, &range)?;
+            let opts = job.matching.options_in((range.min_px, range.max_px));
+            let (rig, mut ms) = measure_prepared(&pair, job.points, &opts)?;
+            if !job.boxes.is_empty() {
+                ms.extend(
+                    pair.measure_boxes_with_rig(&rig, &job.boxes, &opts)
+                        .context("\"boxes\"")?,
+                );
+            }
+            measurements = ms
+                .iter()
+                .map(|m| {
+                    let mut v = serde_json::to_value(m)?;
+                    if let Some(o) = v.as_object_mut() {
+                        o.insert(
+                            "disparity_range_px".into(),
+                            serde_json::json!([range.min_px, range.max_px]),
+                        );
+                        o.insert(
+                            "disparity_range_source".into(),
+                            serde_json::json!(range.source.name()),
+                        );
+                    }
+                    Ok::<_, serde_json::Error>(v)
+                })
+                .collect::<Result<_, _>>()?;
         }
         if let Some(dj) = job.depth {
+            let (min_disp, max_disp) = match given_range(dj.min_disp, dj.max_disp, w) {
+                Some(r) => r,
+                None => (range.min_px, range.max_px),
+            };
+            let opts = dense_options(
+                dj.method,
+                DenseCost::Census,
+                Paths::Eight,
+                false,
+                min_disp,
+                max_disp,
+            );
+            opts.validate(w)
+                .with_context(|| format!("depth: min_disp {min_disp} max_disp {max_disp}"))?;
             let dir = out.join(&item.id);
-            write_item_depth(&pair, &dj, &range, (out, &dir), &job.left_name, &mut files)?;
+            crate::depth::prepare_folder(&dir).with_context(|| format!("{}", dir.display()))?;
+            let ply = dj.ply.then(|| dir.join("cloud.ply"));
+            let colour = match &ply {
+                Some(_) => ply_colour(&pair, &job.left_name)?,
+                None => None,
+            };
+            let map = pair.depth(&opts)?.map;
+            let written = write_maps(
+                &pair,
+                &map,
+                pair.rig(),
+                &dir,
+                ply.as_deref(),
+                colour.as_ref(),
+            )?;
+            for f in &written.files {
+                let name = f
+                    .file_name()
+                    .map(|n| n.to_string_lossy().into_owned())
+                    .unwrap_or_default();
+                let rel = f.strip_prefix(out).unwrap_or(f);
+                files.insert(name, Value::String(rel.display().to_string()));
+            }
         }
         Ok(measurements)
     })();
@@ -516,86 +576,6 @@ fn run_item(item: &Item, base: &Path, d: &Defaults, out: &Path) -> Outcome {
         };
     }
     outcome
-}
-
-/// Measures the item's points and boxes in its disparity range; each measurement's
-/// JSON says the range and where it came from.
-fn measure_item(
-    pair: &stereodist::PreparedPair,
-    points: Vec<PointArg>,
-    boxes: &[[f64; 4]],
-    matching: &MatchArgs,
-    range: &stereodist::prepare::DisparityRange,
-) -> Result<Vec<Value>> {
-    let opts = matching.options_in((range.min_px, range.max_px));
-    let (rig, mut ms) = measure_prepared(pair, points, &opts)?;
-    if !boxes.is_empty() {
-        ms.extend(
-            pair.measure_boxes_with_rig(&rig, boxes, &opts)
-                .context("\"boxes\"")?,
-        );
-    }
-    let measurements = ms
-        .iter()
-        .map(|m| {
-            let mut v = serde_json::to_value(m)?;
-            if let Some(o) = v.as_object_mut() {
-                o.insert(
-                    "disparity_range_px".into(),
-                    serde_json::json!([range.min_px, range.max_px]),
-                );
-                o.insert(
-                    "disparity_range_source".into(),
-                    serde_json::json!(range.source.name()),
-                );
-            }
-            Ok::<_, serde_json::Error>(v)
-        })
-        .collect::<Result<_, _>>()?;
-    Ok(measurements)
-}
-
-/// Writes the item's depth maps into `dir` (inside `out`, to which `files` names
-/// them), searching its own range or else the item's.
-fn write_item_depth(
-    pair: &stereodist::PreparedPair,
-    dj: &DepthJob,
-    range: &stereodist::prepare::DisparityRange,
-    (out, dir): (&Path, &Path),
-    left_name: &Path,
-    files: &mut Map<String, Value>,
-) -> Result<()> {
-    let (min_disp, max_disp) = match given_range(dj.min_disp, dj.max_disp, pair.left().width()) {
-        Some(r) => r,
-        None => (range.min_px, range.max_px),
-    };
-    let opts = dense_options(
-        dj.method,
-        DenseCost::Census,
-        Paths::Eight,
-        false,
-        min_disp,
-        max_disp,
-    );
-    opts.validate(pair.left().width())
-        .with_context(|| format!("depth: min_disp {min_disp} max_disp {max_disp}"))?;
-    crate::depth::prepare_folder(dir).with_context(|| format!("{}", dir.display()))?;
-    let ply = dj.ply.then(|| dir.join("cloud.ply"));
-    let colour = match &ply {
-        Some(_) => ply_colour(pair, left_name)?,
-        None => None,
-    };
-    let map = pair.depth(&opts)?.map;
-    let written = write_maps(pair, &map, pair.rig(), dir, ply.as_deref(), colour.as_ref())?;
-    for f in &written.files {
-        let name = f
-            .file_name()
-            .map(|n| n.to_string_lossy().into_owned())
-            .unwrap_or_default();
-        let rel = f.strip_prefix(out).unwrap_or(f);
-        files.insert(name, Value::String(rel.display().to_string()));
-    }
-    Ok(())
 }
 
 /// Writes `DIR/<id>.json` atomically (after every other file of the item).
@@ -627,71 +607,16 @@ fn job_of(item: &Item, base: &Path, d: &Defaults) -> Result<Job> {
     if let Some(k) = f.keys().find(|k| !FIELDS.contains(&k.as_str())) {
         bail!("unknown field \"{k}\" (known: {})", FIELDS.join(", "));
     }
-    let (input, left_name) = pictures_of(f, base)?;
-
-    let camera = camera_of(f, base, d)?;
-
-    let align = boolean(f, "align")?.unwrap_or(d.align);
-    let min_disp = int(f, "min_disp")?.or(d.min_disp);
-    let max_disp = int(f, "max_disp")?.or(d.max_disp);
-    let method = parsed::<Method>(f, "method")?.unwrap_or(d.method);
-    let matching = MatchArgs {
-        method,
-        cost: Cost::Zncc,
-        window: None,
-        min_disp,
-        max_disp,
-        vertical_tolerance: 4,
-        no_refine: false,
+    let path = |k: &str| -> Result<Option<PathBuf>> {
+        Ok(text(f, k)?.map(|s| {
+            let p = PathBuf::from(s);
+            if p.is_absolute() {
+                p
+            } else {
+                base.join(p)
+            }
+        }))
     };
-
-    let points = points_of_item(f, base, d)?;
-
-    let depth = match f.get("depth") {
-        None if d.depth => Some(DepthJob {
-            method: d.depth_method,
-            min_disp,
-            max_disp,
-            ply: d.ply,
-        }),
-        None => None,
-        Some(v) => depth_of(v, d, min_disp, max_disp)?,
-    };
-    let boxes = match f.get("boxes") {
-        None => Vec::new(),
-        Some(v) => boxes_of(v).context("\"boxes\"")?,
-    };
-    if points.is_empty() && boxes.is_empty() && depth.is_none() {
-        bail!("nothing to do: give \"points\", \"points_file\", \"boxes\" or \"depth\" (or --at, --points, --depth)");
-    }
-    Ok(Job {
-        input,
-        left_name,
-        camera,
-        align,
-        matching,
-        points,
-        boxes,
-        depth,
-    })
-}
-
-/// The item's path field `k`, relative to the manifest's folder unless absolute.
-fn item_path(f: &Map<String, Value>, base: &Path, k: &str) -> Result<Option<PathBuf>> {
-    Ok(text(f, k)?.map(|s| {
-        let p = PathBuf::from(s);
-        if p.is_absolute() {
-            p
-        } else {
-            base.join(p)
-        }
-    }))
-}
-
-/// The item's pictures: `"left"` + `"right"`, or a `"photo"` with its `"sbs"` layout;
-/// with the left one's name, for messages.
-fn pictures_of(f: &Map<String, Value>, base: &Path) -> Result<(stereodist::StereoInput, PathBuf)> {
-    let path = |k: &str| item_path(f, base, k);
     let (left, right, photo) = (path("left")?, path("right")?, path("photo")?);
     let sbs = text(f, "sbs")?;
     let (layout, over_under) = match sbs.as_deref() {
@@ -715,13 +640,7 @@ fn pictures_of(f: &Map<String, Value>, base: &Path) -> Result<(stereodist::Stere
         (None, None, None) => bail!("no pictures: give \"left\" + \"right\", or \"photo\""),
         _ => bail!("give either \"left\" + \"right\" or \"photo\", not both"),
     };
-    Ok((input, left_name))
-}
 
-/// The item's camera: the flags' defaults with its fields on top (any focal field
-/// replaces every focal default).
-fn camera_of(f: &Map<String, Value>, base: &Path, d: &Defaults) -> Result<CameraArgs> {
-    let path = |k: &str| item_path(f, base, k);
     let mut camera = d.camera.clone();
     let focal_fields = ["hfov", "focal_px", "focal_mm", "sensor_width", "focal_35mm"];
     if focal_fields.iter().any(|k| f.contains_key(*k)) {
@@ -774,12 +693,21 @@ fn camera_of(f: &Map<String, Value>, base: &Path, d: &Defaults) -> Result<Camera
     if let Some(v) = parsed::<Angle>(f, "convergence")? {
         camera.convergence = Some(v);
     }
-    Ok(camera)
-}
 
-/// The item's points (`"points"` and `"points_file"`), else the flags' points.
-fn points_of_item(f: &Map<String, Value>, base: &Path, d: &Defaults) -> Result<Vec<PointArg>> {
-    let path = |k: &str| item_path(f, base, k);
+    let align = boolean(f, "align")?.unwrap_or(d.align);
+    let min_disp = int(f, "min_disp")?.or(d.min_disp);
+    let max_disp = int(f, "max_disp")?.or(d.max_disp);
+    let method = parsed::<Method>(f, "method")?.unwrap_or(d.method);
+    let matching = MatchArgs {
+        method,
+        cost: Cost::Zncc,
+        window: None,
+        min_disp,
+        max_disp,
+        vertical_tolerance: 4,
+        no_refine: false,
+    };
+
     let mut points = Vec::new();
     if let Some(v) = f.get("points") {
         points.extend(points_of(v)?);
@@ -799,7 +727,34 @@ fn points_of_item(f: &Map<String, Value>, base: &Path, d: &Defaults) -> Result<V
             })
             .collect();
     }
-    Ok(points)
+
+    let depth = match f.get("depth") {
+        None if d.depth => Some(DepthJob {
+            method: d.depth_method,
+            min_disp,
+            max_disp,
+            ply: d.ply,
+        }),
+        None => None,
+        Some(v) => depth_of(v, d, min_disp, max_disp)?,
+    };
+    let boxes = match f.get("boxes") {
+        None => Vec::new(),
+        Some(v) => boxes_of(v).context("\"boxes\"")?,
+    };
+    if points.is_empty() && boxes.is_empty() && depth.is_none() {
+        bail!("nothing to do: give \"points\", \"points_file\", \"boxes\" or \"depth\" (or --at, --points, --depth)");
+    }
+    Ok(Job {
+        input,
+        left_name,
+        camera,
+        align,
+        matching,
+        points,
+        boxes,
+        depth,
+    })
 }
 
 fn depth_of(
