@@ -640,14 +640,29 @@ fn decide(
             "the dense map has no reliable value here either".to_string(),
         ),
     };
-    let mut note = note;
-    if let (Status::Ok, Some(d), Some((map, x0, y0))) = (m.status, m.disparity_px, map) {
-        if hidden_at(map, p, x0, y0, d) {
-            m.status = Status::Inconsistent;
-            note = format!("at {d:.2} px the point would lie behind its neighbours in the dense map, so it is likely hidden in the right picture (beside a nearer object)");
-        }
+    let note = mark_hidden(&mut m, map, p).unwrap_or(note);
+    with_note(to_measurement(rig, p, m, false, method), note)
+}
+
+/// Marks an ok match inconsistent where at its disparity the point would lie behind
+/// its neighbours in the dense `map` (of the rectangle from `x0`, `y0`), and says why.
+fn mark_hidden(
+    m: &mut PointMatch,
+    map: Option<(&DisparityMap, usize, usize)>,
+    p: LeftPx,
+) -> Option<String> {
+    let (Status::Ok, Some(d), Some((map, x0, y0))) = (m.status, m.disparity_px, map) else {
+        return None;
+    };
+    if !hidden_at(map, p, x0, y0, d) {
+        return None;
     }
-    let mut out = to_measurement(rig, p, m, false, method);
+    m.status = Status::Inconsistent;
+    Some(format!("at {d:.2} px the point would lie behind its neighbours in the dense map, so it is likely hidden in the right picture (beside a nearer object)"))
+}
+
+/// The measurement with `note` after its own note (if any).
+fn with_note(mut out: Measurement, note: String) -> Measurement {
     if out.note.is_empty() {
         out.note = note;
     } else if !note.is_empty() {
