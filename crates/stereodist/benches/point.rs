@@ -4,7 +4,10 @@
 //! `cargo bench -p stereodist --bench point`
 
 use std::hint::black_box;
-use stereodist::{decode_gray, match_point, Cost, GrayImage, LeftPx, MatchOptions};
+use stereodist::{
+    decode_gray, match_point, measure_points, render_demo, Cost, GrayImage, LeftPx, MatchOptions,
+    MeasureOptions,
+};
 
 fn main() {
     divan::main();
@@ -102,6 +105,30 @@ fn point_adaptive_window(bencher: divan::Bencher) {
             &opts,
         )
         .unwrap()
+    });
+}
+
+/// What `measure --points` does by default (`auto`: the window chosen per point, every
+/// check, the dense map) on 400 points spread over the 1600×1000 demo scene at a 0.5 m
+/// baseline — sky, ground, backdrop, poles and boards, as a user's points land — with
+/// the search range the command estimates for it (0..182 px). The time per point is
+/// this divided by 400; `one_core` is the per-core figure, `all_cores` what
+/// the command gets.
+#[divan::bench(args = ["one_core", "all_cores"], sample_count = 5)]
+fn points_400_auto_demo(bencher: divan::Bencher, cores: &str) {
+    let pair = render_demo(0.5).unwrap();
+    let points: Vec<LeftPx> = (0..400)
+        .map(|i| LeftPx::new(40.0 + (i % 20) as f64 * 80.0, 40.0 + (i / 20) as f64 * 48.0))
+        .collect();
+    let mut opts = MeasureOptions::default();
+    opts.matching.max_disp = 182;
+    let threads = if cores == "one_core" { 1 } else { 0 };
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .unwrap();
+    bencher.bench(|| {
+        pool.install(|| measure_points(&pair.left, &pair.right, &pair.rig, &points, &opts).unwrap())
     });
 }
 

@@ -306,66 +306,78 @@ pub fn measure_points_with_progress(
                 Ok(to_measurement(rig, p, m, false, Matched::Window(cost)))
             })
             .collect(),
-        Method::Auto => {
-            let max_disp = opts.matching.max_disp.min(left.width() as i32 - 1);
-            // A value that checks a window match must be a clear winner of its own.
-            let range = DenseOptions {
-                min_disp: opts.matching.min_disp,
-                max_disp,
-                uniqueness_pct: limits::DENSE_UNIQUENESS_PCT,
-                ..DenseOptions::default()
-            };
-            // Every point's own checks first, so a bad flag fails before the dense map
-            // is paid for.
-            let matches: Vec<PointMatch> = points
-                .par_iter()
-                .map(|&p| {
-                    let m = match_point(left, right, p, &opts.matching);
-                    tick();
-                    m
-                })
-                .collect::<Result<_>>()?;
-            let cells = left.width() as u64
-                * left.height() as u64
-                * (max_disp - opts.matching.min_disp + 1) as u64;
-            // A map around each point costs about a crop's cells; past as many points
-            // as crops the whole picture holds, one map of it all is cheaper. The dense
-            // matcher works in strips, so the whole map's memory stays bounded.
-            let crop_cells = (2 * limits::CROP_MARGIN_PX + 1) as u64
-                * (2 * limits::CROP_MARGIN_PX + (max_disp - opts.matching.min_disp) as usize)
-                    as u64
-                * (max_disp - opts.matching.min_disp + 1) as u64;
-            let whole = if cells <= limits::WHOLE_PICTURE_CELLS {
-                Some(compute_disparity(left, right, &range)?)
-            } else if (points.len() as u64).saturating_mul(crop_cells) >= cells {
-                // Where the whole map would not fit the dense matcher's memory limit,
-                // the crops still do.
-                compute_disparity(left, right, &range).ok()
-            } else {
-                None
-            };
-            points
-                .par_iter()
-                .zip(matches)
-                .map(|(&p, m)| {
-                    let local;
-                    let map = match &whole {
-                        Some(map) => Some((map, 0, 0)),
-                        None => match crop_around(left, right, p, &range) {
-                            Some((l, r, x0, y0, crop)) => {
-                                local = compute_disparity(&l, &r, &crop)?;
-                                Some((&local, x0, y0))
-                            }
-                            None => None,
-                        },
-                    };
-                    let out = decide(left, right, rig, p, m, map, cost, &opts.matching);
-                    tick();
-                    Ok(out)
-                })
-                .collect()
-        }
+        Method::Auto => measure_auto(left, right, rig, points, opts, &tick),
     }
+}
+
+/// `auto` for many points: each point's window match, then the decision against the
+/// dense map (of the whole picture, or of a crop around each point when there are few
+/// points on a large pair).
+fn measure_auto(
+    left: &GrayImage,
+    right: &GrayImage,
+    rig: &Rig,
+    points: &[LeftPx],
+    opts: &MeasureOptions,
+    tick: &(dyn Fn() + Sync),
+) -> Result<Vec<Measurement>> {
+    use rayon::prelude::*;
+    let cost = opts.matching.cost;
+    let max_disp = opts.matching.max_disp.min(left.width() as i32 - 1);
+    // A value that checks a window match must be a clear winner of its own.
+    let range = DenseOptions {
+        min_disp: opts.matching.min_disp,
+        max_disp,
+        uniqueness_pct: limits::DENSE_UNIQUENESS_PCT,
+        ..DenseOptions::default()
+    };
+    // Every point's own checks first, so a bad flag fails before the dense map
+    // is paid for.
+    let matches: Vec<PointMatch> = points
+        .par_iter()
+        .map(|&p| {
+            let m = match_point(left, right, p, &opts.matching);
+            tick();
+            m
+        })
+        .collect::<Result<_>>()?;
+    let cells =
+        left.width() as u64 * left.height() as u64 * (max_disp - opts.matching.min_disp + 1) as u64;
+    // A map around each point costs about a crop's cells; past as many points
+    // as crops the whole picture holds, one map of it all is cheaper. The dense
+    // matcher works in strips, so the whole map's memory stays bounded.
+    let crop_cells = (2 * limits::CROP_MARGIN_PX + 1) as u64
+        * (2 * limits::CROP_MARGIN_PX + (max_disp - opts.matching.min_disp) as usize) as u64
+        * (max_disp - opts.matching.min_disp + 1) as u64;
+    let whole = if cells <= limits::WHOLE_PICTURE_CELLS {
+        Some(compute_disparity(left, right, &range)?)
+    } else if (points.len() as u64).saturating_mul(crop_cells) >= cells {
+        // Where the whole map would not fit the dense matcher's memory limit,
+        // the crops still do.
+        compute_disparity(left, right, &range).ok()
+    } else {
+        None
+    };
+    points
+        .par_iter()
+        .zip(matches)
+        .map(|(&p, m)| {
+            let local;
+            let map = match &whole {
+                Some(map) => Some((map, 0, 0)),
+                None => match crop_around(left, right, p, &range) {
+                    Some((l, r, x0, y0, crop)) => {
+                        local = compute_disparity(&l, &r, &crop)?;
+                        Some((&local, x0, y0))
+                    }
+                    None => None,
+                },
+            };
+            let out = decide(left, right, rig, p, m, map, cost, &opts.matching);
+            tick();
+            Ok(out)
+        })
+        .collect()
 }
 
 /// Measures the surface that fills each box `[x0, y0, x1, y1]` (left picture px,
