@@ -12,6 +12,7 @@
 //! scatter when there are more references than unknowns).
 
 use crate::camera::{CameraSource, Rig};
+use crate::error::{Input, Message};
 use crate::matching::Status;
 use crate::measure::{MeasureOptions, Measurement};
 use crate::pixel::LeftPx;
@@ -96,8 +97,8 @@ pub enum KnownError {
         found: usize,
         /// What was to be solved, in words.
         unknowns: String,
-        /// What to add.
-        hint: String,
+        /// What to add, naming the inputs (`Display` in the command line's words).
+        hint: Message,
     },
     /// The references do not tell the unknowns apart (two distances nearly alike), or
     /// the solution puts a reference behind the cameras.
@@ -217,14 +218,26 @@ pub fn solve_known(
         return Err(KnownError::TooFew {
             found: known.len(),
             unknowns,
-            hint: "a point at infinity gives no scale: give --baseline, a --known-distance or a --known-length".into(),
+            hint: Message::new()
+                .text("a point at infinity gives no scale: give ")
+                .name(Input::Baseline)
+                .text(", a ")
+                .name(Input::KnownDistance)
+                .text(" or a ")
+                .name(Input::KnownLength),
         });
     }
     if known.len() < needed {
         return Err(KnownError::TooFew {
             found: known.len(),
             unknowns,
-            hint: "give another --known-distance, or --baseline, or a --far-at".into(),
+            hint: Message::new()
+                .text("give another ")
+                .name(Input::KnownDistance)
+                .text(", or ")
+                .name(Input::Baseline)
+                .text(", or a ")
+                .name(Input::FarAt),
         });
     }
     if measured.len() != known.len() {
