@@ -2,23 +2,29 @@
 //! and their true rig: `OUT/left01.png`, `OUT/right01.png`, …, `OUT/truth.yml` (OpenCV
 //! FileStorage, T in metres).
 //!
-//!     cargo run --release -p stereodist-calibrate --example render_boards -- OUT [PAIRS] [SCALE]
+//!     cargo run --release -p stereodist-calibrate --example render_boards -- OUT [PAIRS] [SCALE] [pinhole|fisheye]
 
 use stereodist::calib::{DistortionModel, Keys, TranslationUnit};
 use stereodist::StereoCalibration;
-use stereodist_calibrate::synthetic::{example_rig, render_pairs, RenderBoard};
+use stereodist_calibrate::synthetic::{
+    example_fisheye_rig, example_rig, render_pairs, RenderBoard,
+};
 use stereodist_calibrate::to_opencv_yaml;
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let args: Vec<String> = std::env::args().collect();
     let out = std::path::PathBuf::from(
         args.get(1)
-            .ok_or("usage: render_boards OUT [PAIRS] [SCALE]")?,
+            .ok_or("usage: render_boards OUT [PAIRS] [SCALE] [pinhole|fisheye]")?,
     );
     let n: usize = args.get(2).map_or(Ok(14), |s| s.parse())?;
     let scale: f64 = args.get(3).map_or(Ok(1.0), |s| s.parse())?;
     std::fs::create_dir_all(&out)?;
-    let rig = example_rig(scale);
+    let (rig, model) = match args.get(4).map_or("pinhole", String::as_str) {
+        "pinhole" => (example_rig(scale), DistortionModel::BrownConrady),
+        "fisheye" => (example_fisheye_rig(scale), DistortionModel::Equidistant),
+        m => return Err(format!("lens model '{m}': expected pinhole or fisheye").into()),
+    };
     let board = RenderBoard {
         long: 9,
         short: 6,
@@ -41,10 +47,10 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         width: rig.width,
         height: rig.height,
         k1: k(&rig.left.k),
-        d1: rig.left.dist.to_vec(),
+        d1: rig.left.dist.coefficients(),
         k2: k(&rig.right.k),
-        d2: rig.right.dist.to_vec(),
-        model: DistortionModel::BrownConrady,
+        d2: rig.right.dist.coefficients(),
+        model,
         r: m(&rig.r),
         t: [rig.t.x, rig.t.y, rig.t.z],
         unit: TranslationUnit::Metres,

@@ -33,7 +33,7 @@ pub use crate::input::{
     detect_views, find_pairs, match_numbering, parse_board, parse_square, read_pairs_csv,
     PictureSet,
 };
-pub use crate::model::LensModel;
+pub use crate::model::{LensModel, MODEL_NAMES};
 pub use crate::output::{
     coverage, to_opencv_mono_yaml, to_opencv_yaml, write_coverage_png, Coverage, CELLS_X, CELLS_Y,
 };
@@ -41,7 +41,7 @@ pub use crate::output::{
 use nalgebra::{Matrix3, Vector2, Vector3};
 use solve::{skew as solve_skew, Params, Pose, Problem, ViewObs};
 use std::fmt::Write as _;
-use stereodist::calib::{DistortionModel, Keys, Rectified, TranslationUnit};
+use stereodist::calib::{Keys, Rectified, TranslationUnit};
 use stereodist::StereoCalibration;
 
 /// What can go wrong; every message is one line naming the file or flag.
@@ -175,6 +175,8 @@ pub struct CameraEstimate {
     pub rms_px: f64,
     /// Corners this camera saw in the views used.
     pub points: usize,
+    /// The model `params` belong to.
+    pub model: LensModel,
 }
 
 impl CameraEstimate {
@@ -184,11 +186,10 @@ impl CameraEstimate {
         [[p[0], 0.0, p[2]], [0.0, p[1], p[3]], [0.0, 0.0, 1.0]]
     }
 
-    /// OpenCV's 5 distortion coefficients `k1 k2 p1 p2 k3` (k3 = 0 when not fitted).
+    /// The distortion coefficients as OpenCV writes them: `k1 k2 p1 p2 k3` (k3 = 0 when
+    /// not fitted) for the pinhole model, `k1 k2 k3 k4` for the fisheye model.
     pub fn distortion(&self) -> Vec<f64> {
-        let mut d = self.params[4..].to_vec();
-        d.resize(5, 0.0);
-        d
+        self.model.written_distortion(&self.params[4..])
     }
 }
 
@@ -299,6 +300,7 @@ pub fn calibrate(
                 names: model.param_names().to_vec(),
                 rms_px: r,
                 points: n,
+                model,
             }
         })
         .collect();
@@ -579,21 +581,45 @@ fn fit(
                         })
                 })
                 .collect::<Result<_>>()?;
-        let k = zhang::intrinsics(&hs, width, height).ok_or_else(|| {
-            Error::invalid(
-                format!("{side} camera"),
-                "no closed-form start: the views do not determine the focal length (tilt the board in some pictures)",
-            )
-        })?;
-        let poses: Vec<Pose> = hs
-            .iter()
-            .zip(&seen)
-            .map(|(h, &i)| {
-                zhang::pose(&k, h).ok_or_else(|| {
-                    Error::invalid(views[i].names[c].clone(), "no pose from the homography")
-                })
-            })
-            .collect::<Result<_>>()?;
+        let (k, poses) = match model {
+            LensModel::Pinhole { .. } => {
+                let k = zhang::intrinsics(&hs, width, height).ok_or_else(|| {
+                    Error::invalid(
+                        format!("{side} camera"),
+                        "no closed-form start: the views do not determine the focal length (tilt the board in some pictures)",
+                    )
+                })?;
+                let poses: Vec<Pose> = hs
+                    .iter()
+                    .zip(&seen)
+                    .map(|(h, &i)| {
+                        zhang::pose(&k, h).ok_or_else(|| {
+                            Error::invalid(views[i].names[c].clone(), "no pose from the homography")
+                        })
+                    })
+                    .collect::<Result<_>>()?;
+                (k, poses)
+            }
+            LensModel::Fisheye => {
+                let k = fisheye_start(&hs, width, height);
+                let poses: Vec<Pose> = seen
+                    .iter()
+                    .map(|&i| {
+                        let px = views[i].corners[c].as_ref().expect("seen");
+                        let rays = equidistant_rays(&k, px);
+                        zhang::homography(&board2, &rays)
+                            .and_then(|h| zhang::pose(&Matrix3::identity(), &h))
+                            .ok_or_else(|| {
+                                Error::invalid(
+                                    views[i].names[c].clone(),
+                                    "no pose from the homography",
+                                )
+                            })
+                    })
+                    .collect::<Result<_>>()?;
+                (k, poses)
+            }
+        };
         let mut cam = [0.0; model::MAX_CAMERA_PARAMS];
         cam[0] = k[(0, 0)];
         cam[1] = k[(1, 1)];
@@ -681,6 +707,40 @@ fn fit(
             )
         })?;
     Ok((f, obs))
+}
+
+/// The fisheye model's start, as `cv::fisheye::calibrate` makes it: the principal
+/// point at the picture's centre (distortion pulls Zhang's off it), the focal length
+/// from the homographies with that centre, or `max(width, height)/π` (a 180° lens
+/// across the picture) when they do not give one. The coefficients start at 0.
+fn fisheye_start(hs: &[Matrix3<f64>], width: usize, height: usize) -> Matrix3<f64> {
+    let (cx, cy) = ((width as f64 - 1.0) / 2.0, (height as f64 - 1.0) / 2.0);
+    let f = zhang::intrinsics(hs, width, height)
+        .map(|k| (k[(0, 0)] * k[(1, 1)]).sqrt())
+        .filter(|f| f.is_finite() && *f > 0.0)
+        .unwrap_or(width.max(height) as f64 / std::f64::consts::PI);
+    Matrix3::new(f, 0.0, cx, 0.0, f, cy, 0.0, 0.0, 1.0)
+}
+
+/// The corners' rays `(X/Z, Y/Z)` through an equidistant lens without distortion
+/// (`θ = r/f`) of camera matrix `k`, for the poses of the start; angles are capped
+/// short of 90° so a focal length that starts too short still gives finite rays.
+fn equidistant_rays(k: &Matrix3<f64>, px: &[[f64; 2]]) -> Vec<[f64; 2]> {
+    px.iter()
+        .map(|p| {
+            let q = [
+                (p[0] - k[(0, 2)]) / k[(0, 0)],
+                (p[1] - k[(1, 2)]) / k[(1, 1)],
+            ];
+            let td = q[0].hypot(q[1]);
+            let s = if td > 1e-12 {
+                td.min(1.45).tan() / td
+            } else {
+                1.0
+            };
+            [q[0] * s, q[1] * s]
+        })
+        .collect()
 }
 
 /// `R, T` from the views both cameras saw: the chordal mean of `R_r·R_lᵀ` and the
@@ -831,7 +891,7 @@ impl Calibration {
             d1: l.distortion(),
             k2: r.k(),
             d2: r.distortion(),
-            model: DistortionModel::BrownConrady,
+            model: self.model.distortion_model(),
             r: st.r,
             t: st.t,
             unit: TranslationUnit::Metres,

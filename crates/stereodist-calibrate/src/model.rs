@@ -16,7 +16,15 @@ pub enum LensModel {
         /// Fit the sixth-order radial term too (wide or strongly distorting lenses).
         k3: bool,
     },
+    /// OpenCV's `cv::fisheye` model (Kannala–Brandt, equidistant): with `θ` the angle
+    /// of the ray to the optical axis, `θ_d = θ·(1 + k1·θ² + k2·θ⁴ + k3·θ⁶ + k4·θ⁸)`
+    /// and the normalised point `(θ_d / r)·(x, y)`; skew fixed at 0. Lenses of 100° and
+    /// more, where the polynomial in `r` of the pinhole model cannot follow.
+    Fisheye,
 }
+
+/// The models `--model` accepts, as a user types them.
+pub const MODEL_NAMES: &[&str] = &["pinhole", "fisheye"];
 
 impl LensModel {
     /// Distortion coefficients the model fits.
@@ -24,6 +32,7 @@ impl LensModel {
         match self {
             LensModel::Pinhole { k3: false } => 4,
             LensModel::Pinhole { k3: true } => 5,
+            LensModel::Fisheye => 4,
         }
     }
 
@@ -34,7 +43,44 @@ impl LensModel {
 
     /// Names of the camera parameters, in the solver's order.
     pub fn param_names(self) -> &'static [&'static str] {
-        &["fx", "fy", "cx", "cy", "k1", "k2", "p1", "p2", "k3"][..self.n_params()]
+        match self {
+            LensModel::Pinhole { .. } => {
+                &["fx", "fy", "cx", "cy", "k1", "k2", "p1", "p2", "k3"][..self.n_params()]
+            }
+            LensModel::Fisheye => &["fx", "fy", "cx", "cy", "k1", "k2", "k3", "k4"],
+        }
+    }
+
+    /// The model as `--model NAME` with `--k3`: `None` for a name not in
+    /// [`MODEL_NAMES`]. `k3` only means something to the pinhole model.
+    pub fn from_name(name: &str, k3: bool) -> Option<Self> {
+        match name {
+            "pinhole" => Some(LensModel::Pinhole { k3 }),
+            "fisheye" => Some(LensModel::Fisheye),
+            _ => None,
+        }
+    }
+
+    /// How the library reads the coefficients this model writes.
+    pub fn distortion_model(self) -> stereodist::calib::DistortionModel {
+        match self {
+            LensModel::Pinhole { .. } => stereodist::calib::DistortionModel::BrownConrady,
+            LensModel::Fisheye => stereodist::calib::DistortionModel::Equidistant,
+        }
+    }
+
+    /// The coefficients as written to files: OpenCV's 5 for the pinhole model (`k3 = 0`
+    /// when not fitted), `cv::fisheye`'s 4 for the fisheye model.
+    pub fn written_distortion(self, fitted: &[f64]) -> Vec<f64> {
+        let mut d = fitted.to_vec();
+        d.resize(
+            match self {
+                LensModel::Pinhole { .. } => 5,
+                LensModel::Fisheye => 4,
+            },
+            0.0,
+        );
+        d
     }
 
     /// The name printed to users.
@@ -42,6 +88,7 @@ impl LensModel {
         match self {
             LensModel::Pinhole { k3: false } => "pinhole, k1 k2 p1 p2",
             LensModel::Pinhole { k3: true } => "pinhole, k1 k2 p1 p2 k3",
+            LensModel::Fisheye => "fisheye (Kannala-Brandt, as cv::fisheye), k1 k2 k3 k4",
         }
     }
 }
@@ -105,6 +152,7 @@ pub fn project(model: LensModel, cam: &[f64], point: &Vector3<f64>) -> Option<Pr
             }
             (xd, yd, jxy)
         }
+        LensModel::Fisheye => fisheye(&cam[4..8], x, y, fx, fy, &mut d_camera),
     };
     d_camera[(0, 0)] = xd;
     d_camera[(1, 1)] = yd;
@@ -119,32 +167,69 @@ pub fn project(model: LensModel, cam: &[f64], point: &Vector3<f64>) -> Option<Pr
     })
 }
 
+/// The fisheye model's distorted normalised point, its Jacobian `∂(xd, yd)/∂(x, y)`,
+/// and the distortion columns of `d_camera` (scaled by `fx`, `fy`).
+fn fisheye(
+    k: &[f64],
+    x: f64,
+    y: f64,
+    fx: f64,
+    fy: f64,
+    d_camera: &mut CameraJacobian,
+) -> (f64, f64, nalgebra::Matrix2<f64>) {
+    let r2 = x * x + y * y;
+    let r = r2.sqrt();
+    let t = r.atan();
+    let t2 = t * t;
+    let poly = 1.0 + t2 * (k[0] + t2 * (k[1] + t2 * (k[2] + t2 * k[3])));
+    let td = t * poly;
+    let dtd = 1.0 + t2 * (3.0 * k[0] + t2 * (5.0 * k[1] + t2 * (7.0 * k[2] + t2 * 9.0 * k[3])));
+    // s = θ_d / r and (ds/dr) / r; near the axis their limits (θ ≈ r − r³/3).
+    let (s, ds_r, t_r) = if r > 1e-8 {
+        let s = td / r;
+        let ds = (dtd / (1.0 + r2) * r - td) / r2;
+        (s, ds / r, t / r)
+    } else {
+        (1.0, 2.0 * (k[0] - 1.0 / 3.0), 1.0)
+    };
+    let jxy = nalgebra::Matrix2::new(
+        s + ds_r * x * x,
+        ds_r * x * y,
+        ds_r * x * y,
+        s + ds_r * y * y,
+    );
+    // ∂θ_d/∂k_i = θ^(2i+3), times (x, y)/r.
+    let mut p = t_r * t2;
+    for i in 0..4 {
+        d_camera[(0, 4 + i)] = fx * x * p;
+        d_camera[(1, 4 + i)] = fy * y * p;
+        p *= t2;
+    }
+    (x * s, y * s, jxy)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
 
-    /// The analytic derivatives against central differences, and the pixel against the
-    /// library's own distortion model (the one rectification uses).
-    #[test]
-    fn derivatives_match_finite_differences_and_the_library_model() {
-        let model = LensModel::Pinhole { k3: true };
-        let cam = [
-            812.0, 809.0, 330.0, 241.0, -0.21, 0.08, 0.0012, -0.0007, 0.03,
-        ];
-        let p = Vector3::new(0.21, -0.13, 0.9);
-        let pr = project(model, &cam, &p).unwrap();
-        let d = stereodist::rectify::Distortion::from_opencv(&cam[4..]).unwrap();
+    fn check(
+        model: LensModel,
+        cam: &[f64],
+        lens: stereodist::rectify::Distortion,
+        p: Vector3<f64>,
+    ) {
+        let pr = project(model, cam, &p).unwrap();
         let k = stereodist::Intrinsics {
             fx: cam[0],
             fy: cam[1],
             cx: cam[2],
             cy: cam[3],
         };
-        let lib = stereodist::rectify::to_pixel(&k, d.distort([p.x / p.z, p.y / p.z]));
+        let lib = stereodist::rectify::to_pixel(&k, lens.distort([p.x / p.z, p.y / p.z]));
         assert!((lib[0] - pr.px.x).abs() < 1e-9 && (lib[1] - pr.px.y).abs() < 1e-9);
         for i in 0..model.n_params() {
             let h = 1e-6 * cam[i].abs().max(1e-3);
-            let (mut a, mut b) = (cam, cam);
+            let (mut a, mut b) = (cam.to_vec(), cam.to_vec());
             a[i] += h;
             b[i] -= h;
             let num = (project(model, &a, &p).unwrap().px - project(model, &b, &p).unwrap().px)
@@ -153,7 +238,7 @@ mod tests {
                 let e = (num[r] - pr.d_camera[(r, i)]).abs();
                 assert!(
                     e < 1e-5 * (1.0 + num[r].abs()),
-                    "param {i} row {r}: {num} vs {}",
+                    "{model:?} param {i} row {r}: {num} vs {}",
                     pr.d_camera
                 );
             }
@@ -163,13 +248,51 @@ mod tests {
             let (mut a, mut b) = (p, p);
             a[i] += h;
             b[i] -= h;
-            let num = (project(model, &cam, &a).unwrap().px - project(model, &cam, &b).unwrap().px)
+            let num = (project(model, cam, &a).unwrap().px - project(model, cam, &b).unwrap().px)
                 / (2.0 * h);
             for r in 0..2 {
                 let e = (num[r] - pr.d_point[(r, i)]).abs();
-                assert!(e < 1e-4 * (1.0 + num[r].abs()), "point {i} row {r}");
+                assert!(
+                    e < 1e-4 * (1.0 + num[r].abs()),
+                    "{model:?} point {i} row {r}"
+                );
             }
         }
-        assert!(project(model, &cam, &Vector3::new(0.0, 0.0, -1.0)).is_none());
+        assert!(project(model, cam, &Vector3::new(0.0, 0.0, -1.0)).is_none());
+    }
+
+    /// The analytic derivatives against central differences, and the pixel against the
+    /// library's own distortion model (the one rectification uses).
+    #[test]
+    fn derivatives_match_finite_differences_and_the_library_model() {
+        let cam = [
+            812.0, 809.0, 330.0, 241.0, -0.21, 0.08, 0.0012, -0.0007, 0.03,
+        ];
+        let lens = stereodist::rectify::Distortion::from_opencv(&cam[4..]).unwrap();
+        check(
+            LensModel::Pinhole { k3: true },
+            &cam,
+            lens,
+            Vector3::new(0.21, -0.13, 0.9),
+        );
+    }
+
+    /// The same for the fisheye model, near the axis, at 40° and at 62° off it.
+    #[test]
+    fn fisheye_derivatives_match_finite_differences_and_the_library_model() {
+        let cam = [455.0, 452.5, 641.3, 398.2, 0.021, -0.013, 0.004, -0.0011];
+        let lens = stereodist::rectify::Distortion::Fisheye {
+            k1: cam[4],
+            k2: cam[5],
+            k3: cam[6],
+            k4: cam[7],
+        };
+        for p in [
+            Vector3::new(1e-10, -2e-10, 1.0),
+            Vector3::new(0.21, -0.13, 0.29),
+            Vector3::new(-1.4, 0.9, 0.88),
+        ] {
+            check(LensModel::Fisheye, &cam, lens, p);
+        }
     }
 }

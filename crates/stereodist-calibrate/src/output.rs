@@ -4,6 +4,7 @@
 use crate::{Calibration, Error, Result};
 use std::fmt::Write as _;
 use std::path::Path;
+use stereodist::calib::DistortionModel;
 use stereodist::StereoCalibration;
 
 /// Shortest text that reads back as the same `f64`, always with a `.` or an exponent so
@@ -28,7 +29,7 @@ fn matrix(s: &mut String, key: &str, rows: usize, cols: usize, data: &[f64]) {
 /// writes it (`%YAML:1.0`, `K1 D1 K2 D2 R T` and, when present, `R1 R2 P1 P2 Q`),
 /// with `image_width`, `image_height`, the overall `rms_px` and
 /// `translation_unit: "m"` (stereodist's reader then knows `T` is in metres; OpenCV
-/// ignores it).
+/// ignores it). A fisheye calibration has `D1`, `D2` as 4×1 and says its model.
 pub fn to_opencv_yaml(calib: &StereoCalibration, rms_px: f64) -> String {
     let mut s = String::from("%YAML:1.0\n---\n");
     let _ = writeln!(
@@ -37,10 +38,15 @@ pub fn to_opencv_yaml(calib: &StereoCalibration, rms_px: f64) -> String {
         calib.width, calib.height
     );
     let flat3 = |m: &[[f64; 3]; 3]| m.iter().flatten().copied().collect::<Vec<f64>>();
+    // cv::fisheye gives D as a 4×1 column; calibrateCamera as a 1×5 row.
+    let fisheye = calib.model == DistortionModel::Equidistant;
+    let d_shape = |n: usize| if fisheye { (n, 1) } else { (1, n) };
     matrix(&mut s, "K1", 3, 3, &flat3(&calib.k1));
-    matrix(&mut s, "D1", 1, calib.d1.len(), &calib.d1);
+    let (r, c) = d_shape(calib.d1.len());
+    matrix(&mut s, "D1", r, c, &calib.d1);
     matrix(&mut s, "K2", 3, 3, &flat3(&calib.k2));
-    matrix(&mut s, "D2", 1, calib.d2.len(), &calib.d2);
+    let (r, c) = d_shape(calib.d2.len());
+    matrix(&mut s, "D2", r, c, &calib.d2);
     matrix(&mut s, "R", 3, 3, &flat3(&calib.r));
     matrix(&mut s, "T", 3, 1, &calib.t);
     if let Some(r) = &calib.rectified {
@@ -55,7 +61,18 @@ pub fn to_opencv_yaml(calib: &StereoCalibration, rms_px: f64) -> String {
     }
     let _ = writeln!(s, "rms_px: {}", real(rms_px));
     let _ = writeln!(s, "translation_unit: \"m\"");
+    if fisheye {
+        fisheye_keys(&mut s);
+    }
     s
+}
+
+/// What says the coefficients are `cv::fisheye`'s: `fisheye_model: 1`, as OpenCV's
+/// calibration tutorial program writes it, and ROS's `distortion_model: "equidistant"`.
+/// stereodist's reader takes either; OpenCV's readers ignore keys they do not ask for.
+fn fisheye_keys(s: &mut String) {
+    let _ = writeln!(s, "fisheye_model: 1");
+    let _ = writeln!(s, "distortion_model: \"equidistant\"");
 }
 
 /// One camera's calibration as OpenCV's `calibration` sample writes it:
@@ -78,8 +95,11 @@ pub fn to_opencv_mono_yaml(cal: &Calibration) -> String {
         &k.iter().flatten().copied().collect::<Vec<_>>(),
     );
     let d = c.distortion();
-    matrix(&mut s, "distortion_coefficients", 5, 1, &d);
+    matrix(&mut s, "distortion_coefficients", d.len(), 1, &d);
     let _ = writeln!(s, "avg_reprojection_error: {}", real(cal.rms_px));
+    if cal.model == crate::LensModel::Fisheye {
+        fisheye_keys(&mut s);
+    }
     s
 }
 

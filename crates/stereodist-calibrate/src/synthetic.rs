@@ -12,8 +12,8 @@ use stereodist::{GrayImage, Intrinsics};
 pub struct TrueCamera {
     /// Pinhole part.
     pub k: Intrinsics,
-    /// OpenCV's `k1 k2 p1 p2 k3`.
-    pub dist: [f64; 5],
+    /// The lens: OpenCV's Brown–Conrady or `cv::fisheye`'s equidistant model.
+    pub dist: Distortion,
 }
 
 /// A true stereo rig: `x_right = R·x_left + T`, metres.
@@ -37,14 +37,14 @@ pub struct TrueRig {
 /// 12 cm baseline, the right camera turned by about 1°, moderate barrel distortion.
 pub fn example_rig(scale: f64) -> TrueRig {
     let (w, h) = ((1280.0 * scale).round(), (800.0 * scale).round());
-    let cam = |f: f64, fy: f64, dcx: f64, dcy: f64, dist: [f64; 5]| TrueCamera {
+    let cam = |f: f64, fy: f64, dcx: f64, dcy: f64, [k1, k2, p1, p2, k3]: [f64; 5]| TrueCamera {
         k: Intrinsics {
             fx: f * scale,
             fy: fy * scale,
             cx: (w - 1.0) / 2.0 + dcx * scale,
             cy: (h - 1.0) / 2.0 + dcy * scale,
         },
-        dist,
+        dist: Distortion::BrownConrady { k1, k2, p1, p2, k3 },
     };
     TrueRig {
         width: w as usize,
@@ -70,6 +70,30 @@ pub fn example_rig(scale: f64) -> TrueRig {
         )
         .matrix(),
         t: Vector3::new(-0.12, 0.0015, -0.002),
+    }
+}
+
+/// A fisheye rig at `scale` (1: 1280×800 px): equidistant lenses of f ≈ 600 px with
+/// `cv::fisheye` coefficients, 120° across the picture's width and 140° across its
+/// diagonal (a pinhole lens of that focal length would see 94° and 103°), the same
+/// 12 cm baseline and 1° turn as [`example_rig`].
+pub fn example_fisheye_rig(scale: f64) -> TrueRig {
+    let (w, h) = ((1280.0 * scale).round(), (800.0 * scale).round());
+    let cam = |f: f64, fy: f64, dcx: f64, dcy: f64, [k1, k2, k3, k4]: [f64; 4]| TrueCamera {
+        k: Intrinsics {
+            fx: f * scale,
+            fy: fy * scale,
+            cx: (w - 1.0) / 2.0 + dcx * scale,
+            cy: (h - 1.0) / 2.0 + dcy * scale,
+        },
+        dist: Distortion::Fisheye { k1, k2, k3, k4 },
+    };
+    TrueRig {
+        width: w as usize,
+        height: h as usize,
+        left: cam(600.0, 600.8, 8.4, -5.1, [0.03, -0.012, 0.004, -0.0008]),
+        right: cam(603.0, 603.5, -6.3, 4.2, [0.026, -0.009, 0.003, -0.0006]),
+        ..example_rig(scale)
     }
 }
 
@@ -117,12 +141,12 @@ fn project(cam: &TrueCamera, p: &Vector3<f64>) -> Option<[f64; 2]> {
     if p.z <= 1e-6 {
         return None;
     }
-    let d = Distortion::from_opencv(&cam.dist).ok()?;
-    let q = d.distort([p.x / p.z, p.y / p.z]);
+    let q = cam.dist.distort([p.x / p.z, p.y / p.z]);
     Some(to_pixel(&cam.k, q))
 }
 
-/// Board poses in the left camera's frame for `n` views: distance 0.45–1 m, tilted up
+/// Board poses in the left camera's frame for `n` views: distance 0.45–1 m (for a
+/// focal length of 1000 px at 1280 px wide; in proportion for others), tilted up
 /// to `max_tilt_deg` about both of the board's axes, placed so the whole board (with
 /// its margin and 3 % of the picture to spare) is in both pictures.
 pub fn board_poses(
@@ -150,14 +174,26 @@ pub fn board_poses(
     ];
     let (w, h) = (rig.width as f64, rig.height as f64);
     let margin = 0.03 * w.max(h);
+    // Distances in proportion to the focal length (1 for the 1000 px lens of 1280 px
+    // pictures), so a wide lens sees the board as large as the lens does.
+    let near = rig.left.k.fx / (1000.0 * w / 1280.0);
     let mut poses = Vec::new();
     let mut tries = 0;
     while poses.len() < n && tries < 100_000 {
         tries += 1;
-        let z = rng.range(0.45, 1.0);
+        let z = rng.range(0.45, 1.0) * near;
         let (u, v) = (rng.range(0.15, 0.85) * w, rng.range(0.15, 0.85) * h);
         let k = &rig.left.k;
-        let c = Vector3::new((u - k.cx) / k.fx * z, (v - k.cy) / k.fy * z, z);
+        // The board's centre on the ray of pixel (u, v): through the pinhole part alone
+        // for a Brown–Conrady lens (its distortion moves a ray little), through the lens
+        // for a fisheye, whose rays at the picture's edge a pinhole could not reach.
+        let c = match rig.left.dist {
+            Distortion::Fisheye { .. } => match rig.left.dist.undistort(normalise(k, [u, v])) {
+                Some(q) => Vector3::new(q[0] * z, q[1] * z, z),
+                None => continue,
+            },
+            _ => Vector3::new((u - k.cx) / k.fx * z, (v - k.cy) / k.fy * z, z),
+        };
         // Alternate the sign of the tilts so every view set has both.
         let i = poses.len();
         let sx = if i % 2 == 0 { 1.0 } else { -1.0 };
@@ -192,7 +228,7 @@ pub fn render_view(
     noise: f64,
     rng: &mut Rng,
 ) -> GrayImage {
-    let d = Distortion::from_opencv(&cam.dist).expect("finite coefficients");
+    let d = cam.dist;
     let (r, t) = pose;
     let n = r.column(2).into_owned();
     let rt = r.transpose();

@@ -80,15 +80,9 @@ fn a_rendered_rig_is_recovered_within_its_reported_sigma() {
     let mut report = String::new();
     let mut worst_z: f64 = 0.0;
     for (cam, truth) in cal.cameras.iter().zip([&rig.left, &rig.right]) {
+        let d = truth.dist.coefficients();
         let t = [
-            truth.k.fx,
-            truth.k.fy,
-            truth.k.cx,
-            truth.k.cy,
-            truth.dist[0],
-            truth.dist[1],
-            truth.dist[2],
-            truth.dist[3],
+            truth.k.fx, truth.k.fy, truth.k.cx, truth.k.cy, d[0], d[1], d[2], d[3],
         ];
         for (i, truth_i) in t.iter().enumerate() {
             let e = cam.params[i] - truth_i;

@@ -8,6 +8,7 @@ use std::path::PathBuf;
 use stereodist_calibrate::{
     calibrate, detect_views, find_pairs, parse_board, parse_square, read_pairs_csv,
     to_opencv_mono_yaml, to_opencv_yaml, write_coverage_png, Board, LensModel, Options, PictureSet,
+    MODEL_NAMES,
 };
 
 #[derive(Args, Debug)]
@@ -37,7 +38,8 @@ pub struct CalibrateArgs {
     /// lenses; otherwise it is 0, as OpenCV's CALIB_FIX_K3).
     #[arg(long)]
     pub k3: bool,
-    /// Lens model: pinhole (OpenCV's calibrateCamera model).
+    /// Lens model: pinhole (OpenCV's calibrateCamera model, k1 k2 p1 p2 [k3]) or
+    /// fisheye (cv::fisheye's Kannala-Brandt model, k1 k2 k3 k4; wide lenses).
     #[arg(long, default_value = "pinhole", value_name = "MODEL")]
     pub model: String,
     /// Keep every view, even those whose error stands out.
@@ -51,13 +53,16 @@ pub struct CalibrateArgs {
 pub fn run(a: CalibrateArgs) -> Result<()> {
     let (cols, rows) = parse_board(&a.board)?;
     let square_m = parse_square(&a.square)?;
-    let model = match a.model.as_str() {
-        "pinhole" => LensModel::Pinhole { k3: a.k3 },
-        "fisheye" => {
-            bail!("--model fisheye: not available yet; only pinhole (k1 k2 p1 p2 [k3]) is fitted")
-        }
-        m => bail!("--model '{m}': expected pinhole"),
-    };
+    let model = LensModel::from_name(&a.model, a.k3).with_context(|| {
+        format!(
+            "--model '{}': expected one of {}",
+            a.model,
+            MODEL_NAMES.join(", ")
+        )
+    })?;
+    if a.k3 && model == LensModel::Fisheye {
+        bail!("--k3: the pinhole model's coefficient; --model fisheye always fits k1 k2 k3 k4");
+    }
     enum Out {
         Yaml(PathBuf),
         Toml(PathBuf),

@@ -227,19 +227,6 @@ fn bad_flags_and_folders_are_one_line_errors() {
         ],
         &["-o", "expected a .yml, .yaml or .toml"],
     );
-    fails(
-        &[
-            "calibrate",
-            bs,
-            "--board",
-            "9x6",
-            "--square",
-            "25mm",
-            "--model",
-            "fisheye",
-        ],
-        &["--model fisheye", "not available"],
-    );
     let dir = TempDir::new("calibrate-sizes");
     image::GrayImage::from_pixel(64, 48, image::Luma([0u8]))
         .save(dir.path("left01.png"))

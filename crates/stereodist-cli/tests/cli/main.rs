@@ -7,6 +7,7 @@
 
 mod batch;
 mod calibrate;
+mod calibrate_fisheye;
 mod convergence;
 mod depth_rectified;
 mod hostile;

@@ -772,3 +772,78 @@ fn load_calib_accepts_a_parallel_native_rig_file() {
         .to_string();
     assert!(e.contains("not rectified"), "{e}");
 }
+
+/// OpenCV's stereo fixture with `cv::fisheye`'s 4×1 coefficients and `marks` appended.
+fn fisheye_yaml(marks: &str) -> String {
+    let mut t = edited(
+        "opencv_stereo.yml",
+        &[
+            (
+                "   rows: 1\n   cols: 5\n   dt: d\n   data: [ -0.26511712265458426, -0.046614764207233636,\n       0.001831896581373702, -0.00031472901621811905,\n       0.25217982756490648 ]",
+                "   rows: 4\n   cols: 1\n   dt: d\n   data: [ 0.021, -0.013, 0.004, -0.0011 ]",
+            ),
+            (
+                "   rows: 1\n   cols: 5\n   dt: d\n   data: [ -0.2805963309101136, 0.10444008752096982,\n       -0.00055832990382878459, 0.0012987125889230987,\n       -0.023823960874661609 ]",
+                "   rows: 4\n   cols: 1\n   dt: d\n   data: [ 0.025, -0.01, 0.003, -0.0007 ]",
+            ),
+        ],
+    );
+    t.push_str(marks);
+    t
+}
+
+#[test]
+fn stereo_calib_opencv_yaml_says_fisheye() {
+    let p = Path::new("fe/stereo.yml");
+    for marks in [
+        "fisheye_model: 1\n",
+        "distortion_model: \"fisheye\"\n",
+        "distortion_model: equidistant\nfisheye_model: 1\n",
+    ] {
+        let c = parse_stereo_calib(&fisheye_yaml(marks), p).unwrap();
+        assert_eq!(c.model, DistortionModel::Equidistant, "{marks}");
+        assert_eq!(c.d1, [0.021, -0.013, 0.004, -0.0011]);
+        assert_eq!(c.d2, [0.025, -0.01, 0.003, -0.0007]);
+        assert!(c.summary().contains("distortion (equidistant fisheye)"));
+    }
+    for marks in ["", "fisheye_model: 0\n", "distortion_model: plumb_bob\n"] {
+        let c = parse_stereo_calib(&fisheye_yaml(marks), p).unwrap();
+        assert_eq!(c.model, DistortionModel::BrownConrady, "{marks}");
+    }
+    expect_err(
+        parse_stereo_calib(
+            &fisheye_yaml("fisheye_model: 0\ndistortion_model: fisheye\n"),
+            p,
+        ),
+        &[
+            "fe/stereo.yml: distortion_model",
+            "says fisheye (equidistant) but fisheye_model says pinhole",
+        ],
+        None,
+    );
+    expect_err(
+        parse_stereo_calib(&fisheye_yaml("distortion_model: kannala\n"), p),
+        &[
+            "fe/stereo.yml: distortion_model",
+            "expected one of plumb_bob, rational_polynomial, pinhole, equidistant, fisheye, found \"kannala\"",
+        ],
+        None,
+    );
+    expect_err(
+        parse_stereo_calib(&fisheye_yaml("fisheye_model: 2\n"), p),
+        &[
+            "fisheye_model",
+            "expected 0 (pinhole) or 1 (fisheye), found 2",
+        ],
+        None,
+    );
+    let five = format!("{}fisheye_model: 1\n", text("opencv_stereo.yml"));
+    expect_err(
+        parse_stereo_calib(&five, p),
+        &[
+            "fe/stereo.yml: D1",
+            "expected a vector of 4 numbers, found 1x5",
+        ],
+        None,
+    );
+}

@@ -1,5 +1,6 @@
 //! An OpenCV FileStorage file (YAML or XML, read into the same items) as a stereo
-//! calibration: `K1 D1 K2 D2 R T`, optional `R1 R2 P1 P2 Q`.
+//! calibration: `K1 D1 K2 D2 R T`, optional `R1 R2 P1 P2 Q`, and the lens model when
+//! it is `cv::fisheye`'s (`fisheye_model: 1` or `distortion_model: equidistant`).
 
 use super::*;
 
@@ -102,14 +103,19 @@ pub(super) fn opencv(
             }
         },
     };
+    let model = lens_model(items, path)?;
+    let lengths = match model {
+        DistortionModel::BrownConrady => DIST_LENGTHS,
+        DistortionModel::Equidistant => &[4],
+    };
     let cal = StereoCalibration {
         width,
         height,
         k1: items.mat(k1i)?,
-        d1: items.vector(d1i, DIST_LENGTHS)?,
+        d1: items.vector(d1i, lengths)?,
         k2: items.mat(k2i)?,
-        d2: items.vector(d2i, DIST_LENGTHS)?,
-        model: DistortionModel::BrownConrady,
+        d2: items.vector(d2i, lengths)?,
+        model,
         r: items.mat(ri)?,
         t: [t[0], t[1], t[2]],
         unit,
@@ -119,4 +125,62 @@ pub(super) fn opencv(
     };
     cal.validate()?;
     Ok(cal)
+}
+
+/// The names `distortion_model` takes: ROS's (`plumb_bob`, `rational_polynomial`,
+/// `equidistant`), and `pinhole` / `fisheye` as OpenCV's two calibration modules are
+/// called.
+const MODEL_NAMES: &str = "plumb_bob, rational_polynomial, pinhole, equidistant, fisheye";
+
+/// The lens model a FileStorage file states: OpenCV's calibration tutorial program
+/// writes `fisheye_model: 0|1`, ROS-minded writers `distortion_model: NAME`; neither is
+/// Brown–Conrady, which is what OpenCV's own stereo sample leaves unsaid. Both keys
+/// given must agree.
+fn lens_model(items: &Items, path: &Path) -> Result<DistortionModel> {
+    let flag = match items.get("fisheye_model") {
+        None => None,
+        Some(i) => match items.vector(i, &[1])?[0] {
+            0.0 => Some(DistortionModel::BrownConrady),
+            1.0 => Some(DistortionModel::Equidistant),
+            v => {
+                return Err(Error::invalid(
+                    items.what(i),
+                    format!("expected 0 (pinhole) or 1 (fisheye), found {v}"),
+                ))
+            }
+        },
+    };
+    let named = match items.get("distortion_model") {
+        None => None,
+        Some(i) => Some(match items.text(i)?.to_ascii_lowercase().as_str() {
+            "plumb_bob" | "rational_polynomial" | "pinhole" | "brown-conrady" => {
+                DistortionModel::BrownConrady
+            }
+            "equidistant" | "fisheye" => DistortionModel::Equidistant,
+            other => {
+                return Err(Error::invalid(
+                    items.what(i),
+                    format!("expected one of {MODEL_NAMES}, found \"{}\"", short(other)),
+                ))
+            }
+        }),
+    };
+    match (flag, named) {
+        (Some(a), Some(b)) if a != b => Err(Error::invalid(
+            what(path, "distortion_model"),
+            format!(
+                "says {} but fisheye_model says {}",
+                model_word(b),
+                model_word(a)
+            ),
+        )),
+        (a, b) => Ok(a.or(b).unwrap_or(DistortionModel::BrownConrady)),
+    }
+}
+
+fn model_word(m: DistortionModel) -> &'static str {
+    match m {
+        DistortionModel::BrownConrady => "pinhole (Brown-Conrady)",
+        DistortionModel::Equidistant => "fisheye (equidistant)",
+    }
 }
