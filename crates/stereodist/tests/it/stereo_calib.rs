@@ -806,6 +806,18 @@ fn stereo_calib_opencv_yaml_says_fisheye() {
         assert_eq!(c.d2, [0.025, -0.01, 0.003, -0.0007]);
         assert!(c.summary().contains("distortion (equidistant fisheye)"));
     }
+    // The fisheye's own angles: at f = 536 px over 640 px, 68.0° across (by bisection
+    // of θ_d(θ) in Python) where a pinhole lens would see 61.6°.
+    let fov = parse_stereo_calib(&fisheye_yaml("fisheye_model: 1\n"), p)
+        .unwrap()
+        .fields_of_view_deg()
+        .unwrap();
+    let pinhole = parse_stereo_calib(&fisheye_yaml(""), p)
+        .unwrap()
+        .fields_of_view_deg()
+        .unwrap();
+    assert!((fov[0].0 - 67.997).abs() < 1e-3, "{fov:?}");
+    assert!((pinhole[0].0 - 61.602).abs() < 1e-3, "{pinhole:?}");
     for marks in ["", "fisheye_model: 0\n", "distortion_model: plumb_bob\n"] {
         let c = parse_stereo_calib(&fisheye_yaml(marks), p).unwrap();
         assert_eq!(c.model, DistortionModel::BrownConrady, "{marks}");

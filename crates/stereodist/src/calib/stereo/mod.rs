@@ -528,20 +528,34 @@ impl StereoCalibration {
     }
 
     /// Horizontal and vertical fields of view of each camera, degrees, from the focal
-    /// lengths and principal points (`None` when the size is unknown).
+    /// lengths and principal points (`None` when the size is unknown). A fisheye lens's
+    /// angles are its own (`θ` from `θ_d = r/f`, at most 90° a side): a pinhole's
+    /// `atan(r/f)` would understate a 120° lens as 94°.
     pub fn fields_of_view_deg(&self) -> Option<[(f64, f64); 2]> {
         if self.width == 0 {
             return None;
         }
         let (w, h) = (self.width as f64, self.height as f64);
-        let fov = |k: &Mat3| {
-            let half = |c: f64, n: f64, f: f64| ((c + 0.5) / f).atan() + ((n - 0.5 - c) / f).atan();
+        let fov = |k: &Mat3, d: &[f64]| {
+            let lens = match (self.model, d) {
+                (DistortionModel::Equidistant, &[k1, k2, k3, k4]) => {
+                    Some(crate::rectify::Distortion::Fisheye { k1, k2, k3, k4 })
+                }
+                _ => None,
+            };
+            let angle = |r: f64| match lens {
+                Some(l) => l
+                    .undistort([r, 0.0])
+                    .map_or(std::f64::consts::FRAC_PI_2, |u| u[0].atan()),
+                None => r.atan(),
+            };
+            let half = |c: f64, n: f64, f: f64| angle((c + 0.5) / f) + angle((n - 0.5 - c) / f);
             (
                 half(k[0][2], w, k[0][0]).to_degrees(),
                 half(k[1][2], h, k[1][1]).to_degrees(),
             )
         };
-        Some([fov(&self.k1), fov(&self.k2)])
+        Some([fov(&self.k1, &self.d1), fov(&self.k2, &self.d2)])
     }
 
     /// Implausible values, one line each.
