@@ -2,10 +2,11 @@
 //! the board in each, checking sizes, and numbering the right picture's corners as the
 //! left one's.
 
-use crate::{Error, Result, ViewCorners};
+use crate::{Board, Error, Result, ViewCorners};
 use rayon::prelude::*;
 use std::path::{Path, PathBuf};
-use stereodist::Length;
+use stereodist::calib::charuco::{find_charuco, CharucoBoard, Dictionary};
+use stereodist::{GrayImage, Length};
 
 /// The pictures to calibrate from.
 #[derive(Debug, Clone, PartialEq)]
@@ -145,18 +146,93 @@ pub fn parse_board(text: &str) -> Result<(usize, usize)> {
 
 /// The square size with its unit (`25mm`, `0.025m`, `1in`), over 0.
 pub fn parse_square(text: &str) -> Result<f64> {
+    parse_length("--square", "square", text)
+}
+
+fn parse_length(flag: &str, what: &str, text: &str) -> Result<f64> {
     let l: Length = text
         .parse()
-        .map_err(|e: stereodist::Error| Error::invalid("--square", e.to_string()))?;
+        .map_err(|e: stereodist::Error| Error::invalid(flag, e.to_string()))?;
     let m = l.m();
     if m.is_nan() || m <= 0.0 {
         return Err(Error::invalid(
-            "--square",
-            format!("the square must be larger than 0, found '{text}'"),
+            flag,
+            format!("the {what} must be larger than 0, found '{text}'"),
         ));
     }
     Ok(m)
 }
+
+/// A ChArUco board from the command line: `squares` as OpenCV's `CharucoBoard` size
+/// (`7x5` squares, the part after `charuco:`), the square side in metres, the marker
+/// side with its unit (`22mm`) and the dictionary (`5x5_100`).
+pub fn parse_charuco(
+    squares: &str,
+    square_m: f64,
+    marker: Option<&str>,
+    dict: Option<&str>,
+) -> Result<CharucoBoard> {
+    let bad = || {
+        Error::invalid(
+            format!("--board 'charuco:{squares}'"),
+            "expected the squares as charuco:COLSxROWS, e.g. charuco:7x5",
+        )
+    };
+    let (a, b) = squares.trim().split_once(['x', 'X']).ok_or_else(bad)?;
+    let (cols, rows): (usize, usize) = (
+        a.trim().parse().map_err(|_| bad())?,
+        b.trim().parse().map_err(|_| bad())?,
+    );
+    let names = || {
+        Dictionary::all()
+            .map(|d| d.name())
+            .collect::<Vec<_>>()
+            .join(", ")
+    };
+    let marker = marker.ok_or_else(|| {
+        Error::invalid(
+            "--marker",
+            "a ChArUco board needs the marker's side with its unit, e.g. --marker 22mm",
+        )
+    })?;
+    let marker_m = parse_length("--marker", "marker", marker)?;
+    let dict = dict.ok_or_else(|| {
+        Error::invalid(
+            "--dict",
+            format!("a ChArUco board needs its dictionary, one of {}", names()),
+        )
+    })?;
+    let dictionary: Dictionary = dict.parse()?;
+    Ok(CharucoBoard::new(
+        cols, rows, square_m, marker_m, dictionary,
+    )?)
+}
+
+/// The chessboard of a ChArUco board's inner corners, as the calibration fits it.
+pub fn charuco_inner_board(b: &CharucoBoard) -> Board {
+    Board {
+        cols: b.cols - 1,
+        rows: b.rows - 1,
+        square_m: b.square_m,
+    }
+}
+
+/// ChArUco corner `id`'s index in [`Board::points`] of [`charuco_inner_board`]: the
+/// same grid, transposed when the board is taller than wide (the points' rows run
+/// along the long side; a transposed plane is the same plane turned over).
+pub fn charuco_index(b: &CharucoBoard, id: usize) -> usize {
+    let (per, tall) = (b.cols - 1, b.rows > b.cols);
+    let (x, y) = (id % per, id / per);
+    if tall {
+        x * (b.rows - 1) + y
+    } else {
+        y * per + x
+    }
+}
+
+/// Fewest ChArUco corners a picture must show to be used, on at least two rows and
+/// two columns of the board (corners on one line give no homography).
+pub const MIN_CHARUCO_VIEW_CORNERS: usize = 6;
 
 /// The corners found in every picture, the picture size, and the pictures where the
 /// board was not found with the detector's reason. Every picture must have the first
@@ -172,8 +248,11 @@ pub struct Detected {
     pub height: usize,
 }
 
-/// A picture's size and its corners, or why there are none.
-type Found = (usize, usize, std::result::Result<Vec<[f64; 2]>, String>);
+/// Corners, their board indices when a part of the board was seen, or why none.
+type Corners = std::result::Result<(Vec<[f64; 2]>, Option<Vec<usize>>), String>;
+
+/// A picture's size and its corners.
+type Found = (usize, usize, Corners);
 
 /// Grid position `(row, column)` → the position it is renumbered from.
 type Renumber = Box<dyn Fn(usize, usize) -> (usize, usize)>;
@@ -181,6 +260,56 @@ type Renumber = Box<dyn Fn(usize, usize) -> (usize, usize)>;
 /// Finds the `cols`×`rows` board in every picture of `set` (in parallel), and numbers
 /// each right picture's corners as its left one's ([`match_numbering`]).
 pub fn detect_views(set: &PictureSet, cols: usize, rows: usize) -> Result<Detected> {
+    detect_with(
+        set,
+        |g| {
+            stereodist::find_chessboard(g, cols, rows)
+                .map(|c| (c, None))
+                .map_err(|e| e.to_string())
+        },
+        Some((cols.max(rows), cols.min(rows))),
+    )
+}
+
+/// Finds the ChArUco `board` in every picture of `set` (in parallel): the corners each
+/// picture shows, numbered by [`charuco_index`] on [`charuco_inner_board`]. A picture
+/// with fewer than [`MIN_CHARUCO_VIEW_CORNERS`] corners, or all on one line of the
+/// board, is skipped.
+pub fn detect_charuco_views(set: &PictureSet, board: &CharucoBoard) -> Result<Detected> {
+    let per = board.cols - 1;
+    detect_with(
+        set,
+        |g| {
+            let found = find_charuco(g, board).map_err(|e| e.to_string())?;
+            let n = found.ids.len();
+            let mut xs: Vec<usize> = found.ids.iter().map(|i| i % per).collect();
+            let mut ys: Vec<usize> = found.ids.iter().map(|i| i / per).collect();
+            xs.sort_unstable();
+            xs.dedup();
+            ys.sort_unstable();
+            ys.dedup();
+            if n < MIN_CHARUCO_VIEW_CORNERS || xs.len() < 2 || ys.len() < 2 {
+                return Err(format!(
+                    "{n} ChArUco corners on {} rows and {} columns of the board ({} markers), at least {MIN_CHARUCO_VIEW_CORNERS} on two rows and columns needed",
+                    ys.len(),
+                    xs.len(),
+                    found.markers.len()
+                ));
+            }
+            let ids = found.ids.iter().map(|&i| charuco_index(board, i)).collect();
+            Ok((found.corners, Some(ids)))
+        },
+        None,
+    )
+}
+
+/// Runs `detect` on every picture; `renumber` (long, short) for a chessboard, whose
+/// right picture's numbering is matched to the left one's.
+fn detect_with(
+    set: &PictureSet,
+    detect: impl Fn(&GrayImage) -> Corners + Sync,
+    renumber: Option<(usize, usize)>,
+) -> Result<Detected> {
     let groups: Vec<Vec<PathBuf>> = match set {
         PictureSet::Pairs(p) => p.iter().map(|(l, r)| vec![l.clone(), r.clone()]).collect(),
         PictureSet::Mono(p) => p.iter().map(|f| vec![f.clone()]).collect(),
@@ -190,7 +319,7 @@ pub fn detect_views(set: &PictureSet, cols: usize, rows: usize) -> Result<Detect
         .par_iter()
         .map(|f| {
             let g = stereodist::load_gray(f)?;
-            let c = stereodist::find_chessboard(&g, cols, rows).map_err(|e| e.to_string());
+            let c = detect(&g);
             Ok((g.width(), g.height(), c))
         })
         .collect();
@@ -201,6 +330,7 @@ pub fn detect_views(set: &PictureSet, cols: usize, rows: usize) -> Result<Detect
     for g in &groups {
         let mut names = Vec::new();
         let mut corners = Vec::new();
+        let mut ids = Vec::new();
         for f in g {
             let (w, h, c) = it.next().expect("one result per file")?;
             match size {
@@ -218,18 +348,26 @@ pub fn detect_views(set: &PictureSet, cols: usize, rows: usize) -> Result<Detect
                 .map(|n| n.to_string_lossy().into_owned())
                 .unwrap_or_else(|| f.display().to_string());
             match c {
-                Ok(c) => corners.push(Some(c)),
+                Ok((c, i)) => {
+                    corners.push(Some(c));
+                    ids.push(i);
+                }
                 Err(e) => {
                     skipped.push((f.display().to_string(), e));
                     corners.push(None);
+                    ids.push(None);
                 }
             }
             names.push(name);
         }
-        if let [Some(l), Some(r)] = corners.as_mut_slice() {
-            *r = match_numbering(l, r, cols.max(rows), cols.min(rows));
+        if let (Some((long, short)), [Some(l), Some(r)]) = (renumber, corners.as_mut_slice()) {
+            *r = match_numbering(l, r, long, short);
         }
-        out.push(ViewCorners { names, corners });
+        out.push(ViewCorners {
+            names,
+            corners,
+            ids,
+        });
     }
     let (width, height, _) = size.ok_or_else(|| Error::invalid("pictures", "none given"))?;
     Ok(Detected {

@@ -30,8 +30,9 @@ mod zhang;
 
 pub use crate::input::Detected;
 pub use crate::input::{
-    detect_views, find_pairs, match_numbering, parse_board, parse_square, read_pairs_csv,
-    PictureSet,
+    charuco_index, charuco_inner_board, detect_charuco_views, detect_views, find_pairs,
+    match_numbering, parse_board, parse_charuco, parse_square, read_pairs_csv, PictureSet,
+    MIN_CHARUCO_VIEW_CORNERS,
 };
 pub use crate::model::LensModel;
 pub use crate::output::{
@@ -153,9 +154,17 @@ pub struct ViewCorners {
     pub names: Vec<String>,
     /// Per camera: the corners in board order, or `None` where the board was not found.
     pub corners: Vec<Option<Vec<[f64; 2]>>>,
+    /// Per camera: the index in [`Board::points`] of each of `corners` when the picture
+    /// shows part of the board (ChArUco); empty or `None`: all of them, in order.
+    pub ids: Vec<Option<Vec<usize>>>,
 }
 
 impl ViewCorners {
+    /// Camera `c`'s corner indices, when it saw part of the board.
+    pub fn ids(&self, c: usize) -> Option<&[usize]> {
+        self.ids.get(c).and_then(Option::as_deref)
+    }
+
     /// The view's name: its pictures' names joined.
     pub fn name(&self) -> String {
         self.names.join(" + ")
@@ -362,8 +371,19 @@ fn check_views(views: &[ViewCorners], board: &Board) -> Result<usize> {
     }
     let n_pts = board.long() * board.short();
     for v in views {
-        for (c, name) in v.corners.iter().zip(&v.names) {
-            if let Some(c) = c {
+        for (k, (c, name)) in v.corners.iter().zip(&v.names).enumerate() {
+            if let (Some(c), Some(ids)) = (c, v.ids(k)) {
+                if ids.len() != c.len() || ids.iter().any(|&i| i >= n_pts) {
+                    return Err(Error::invalid(
+                        name.clone(),
+                        format!(
+                            "expected an index under {n_pts} for each of {} corners, found {} indices",
+                            c.len(),
+                            ids.len()
+                        ),
+                    ));
+                }
+            } else if let Some(c) = c {
                 if c.len() != n_pts {
                     return Err(Error::invalid(
                         name.clone(),
@@ -567,18 +587,22 @@ fn fit(
         } else {
             "camera"
         };
-        let hs: Vec<Matrix3<f64>> =
-            seen.iter()
-                .map(|&i| {
-                    zhang::homography(&board2, views[i].corners[c].as_ref().expect("seen"))
-                        .ok_or_else(|| {
-                            Error::invalid(
-                                views[i].names[c].clone(),
-                                "the corners do not define a homography (all on a line?)",
-                            )
-                        })
-                })
-                .collect::<Result<_>>()?;
+        let hs: Vec<Matrix3<f64>> = seen
+            .iter()
+            .map(|&i| {
+                let on_board: Vec<[f64; 2]> = match views[i].ids(c) {
+                    Some(ids) => ids.iter().map(|&k| board2[k]).collect(),
+                    None => board2.clone(),
+                };
+                zhang::homography(&on_board, views[i].corners[c].as_ref().expect("seen"))
+                    .ok_or_else(|| {
+                        Error::invalid(
+                            views[i].names[c].clone(),
+                            "the corners do not define a homography (all on a line?)",
+                        )
+                    })
+            })
+            .collect::<Result<_>>()?;
         let k = zhang::intrinsics(&hs, width, height).ok_or_else(|| {
             Error::invalid(
                 format!("{side} camera"),
@@ -603,6 +627,7 @@ fn fit(
             .iter()
             .map(|&i| ViewObs {
                 px: vec![Some(to_vec2(views[i].corners[c].as_ref().expect("seen")))],
+                ids: vec![views[i].ids(c).map(<[usize]>::to_vec)],
             })
             .collect();
         let problem = Problem {
@@ -659,6 +684,9 @@ fn fit(
                 .corners
                 .iter()
                 .map(|c| c.as_deref().map(to_vec2))
+                .collect(),
+            ids: (0..views[i].corners.len())
+                .map(|c| views[i].ids(c).map(<[usize]>::to_vec))
                 .collect(),
         })
         .collect();

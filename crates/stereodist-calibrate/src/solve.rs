@@ -20,6 +20,9 @@ pub type Pose = (Matrix3<f64>, Vector3<f64>);
 pub struct ViewObs {
     /// Per camera (left, right): the pixels of the board's corners in board order.
     pub px: Vec<Option<Vec<Vector2<f64>>>>,
+    /// Per camera: the board point of each pixel of `px` (a board seen in part);
+    /// missing or `None`: every point in board order.
+    pub ids: Vec<Option<Vec<usize>>>,
 }
 
 /// The unknowns.
@@ -109,12 +112,14 @@ impl Problem<'_> {
             for (c, obs) in view.px.iter().enumerate().take(self.n_cams) {
                 let Some(obs) = obs else { continue };
                 let cam = &p.cams[c][..nc];
-                for (k, x) in self.board.iter().enumerate() {
+                let ids = view.ids.get(c).and_then(Option::as_deref);
+                for (k, o) in obs.iter().enumerate() {
+                    let x = &self.board[ids.map_or(k, |i| i[k])];
                     let rx = rv * x;
                     let xl = rx + tv;
                     let pc = if c == 0 { xl } else { rs * xl + ts };
                     let pr = project(self.model, cam, &pc)?;
-                    let e = pr.px - obs[k];
+                    let e = pr.px - o;
                     r[row] = e.x;
                     r[row + 1] = e.y;
                     if let Some(j) = jac.as_deref_mut() {

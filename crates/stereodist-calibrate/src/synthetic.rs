@@ -4,6 +4,7 @@
 //! sampled 4×4 per pixel (antialiasing), then Gaussian sensor noise.
 
 use nalgebra::{Matrix3, Rotation3, Vector3};
+use stereodist::calib::charuco::CharucoBoard;
 use stereodist::rectify::{normalise, to_pixel, Distortion};
 use stereodist::{GrayImage, Intrinsics};
 
@@ -192,6 +193,94 @@ pub fn render_view(
     noise: f64,
     rng: &mut Rng,
 ) -> GrayImage {
+    let s = board.square_m;
+    let (lo_x, hi_x) = (-2.0 * s, board.long as f64 * s + s);
+    let (lo_y, hi_y) = (-2.0 * s, board.short as f64 * s + s);
+    let shade = |b: [f64; 2]| -> f64 {
+        if !(b[0].is_finite() && b[1].is_finite()) {
+            return 90.0;
+        }
+        let (u, v) = (b[0] / s, b[1] / s);
+        if b[0] >= lo_x + s && b[0] < hi_x - s && b[1] >= lo_y + s && b[1] < hi_y - s {
+            if (u.floor() as i64 + v.floor() as i64).rem_euclid(2) == 0 {
+                35.0
+            } else {
+                215.0
+            }
+        } else if b[0] >= lo_x && b[0] < hi_x && b[1] >= lo_y && b[1] < hi_y {
+            215.0
+        } else {
+            90.0
+        }
+    };
+    render_with(cam, width, height, pose, noise, rng, shade)
+}
+
+/// A ChArUco board seen by `cam` from pose `(r, t)` (board → camera frame; board
+/// coordinates as OpenCV's, from the top-left outer corner, `y` down), on white paper
+/// with a margin of half a square, noise of `noise` grey levels.
+pub fn render_charuco_view(
+    cam: &TrueCamera,
+    width: usize,
+    height: usize,
+    board: &CharucoBoard,
+    pose: &(Matrix3<f64>, Vector3<f64>),
+    noise: f64,
+    rng: &mut Rng,
+) -> GrayImage {
+    let m = board.square_m / 2.0;
+    let (w, h) = (
+        board.cols as f64 * board.square_m,
+        board.rows as f64 * board.square_m,
+    );
+    let shade = |b: [f64; 2]| -> f64 {
+        match board.is_white(b) {
+            Some(true) => 215.0,
+            Some(false) => 35.0,
+            None if b[0] >= -m && b[1] >= -m && b[0] < w + m && b[1] < h + m => 215.0,
+            None => 90.0,
+        }
+    };
+    render_with(cam, width, height, pose, noise, rng, shade)
+}
+
+/// `image` blurred by a Gaussian of `sigma_px` (defocus, motion), edges clamped.
+pub fn blur(image: &GrayImage, sigma_px: f64) -> GrayImage {
+    if sigma_px <= 0.0 {
+        return image.clone();
+    }
+    let r = (3.0 * sigma_px).ceil() as i64;
+    let k: Vec<f64> = (-r..=r)
+        .map(|i| (-(i * i) as f64 / (2.0 * sigma_px * sigma_px)).exp())
+        .collect();
+    let sum: f64 = k.iter().sum();
+    let (w, h) = (image.width() as i64, image.height() as i64);
+    let pass = |src: &GrayImage, dx: i64, dy: i64| {
+        GrayImage::from_fn(w as usize, h as usize, |x, y| {
+            let mut acc = 0.0;
+            for (j, kv) in k.iter().enumerate() {
+                let o = j as i64 - r;
+                let xs = (x as i64 + o * dx).clamp(0, w - 1) as usize;
+                let ys = (y as i64 + o * dy).clamp(0, h - 1) as usize;
+                acc += kv * src.get(xs, ys) as f64;
+            }
+            (acc / sum) as f32
+        })
+    };
+    pass(&pass(image, 1, 0), 0, 1)
+}
+
+/// The picture of a plane seen by `cam` from `pose`, `shade` its grey at each point of
+/// the plane (metres; non-finite off the picture's rays), 4×4 samples a pixel.
+fn render_with(
+    cam: &TrueCamera,
+    width: usize,
+    height: usize,
+    pose: &(Matrix3<f64>, Vector3<f64>),
+    noise: f64,
+    rng: &mut Rng,
+    shade: impl Fn([f64; 2]) -> f64,
+) -> GrayImage {
     let d = Distortion::from_opencv(&cam.dist).expect("finite coefficients");
     let (r, t) = pose;
     let n = r.column(2).into_owned();
@@ -214,26 +303,6 @@ pub fn render_view(
             }
         }
     });
-    let s = board.square_m;
-    let (lo_x, hi_x) = (-2.0 * s, board.long as f64 * s + s);
-    let (lo_y, hi_y) = (-2.0 * s, board.short as f64 * s + s);
-    let shade = |b: [f64; 2]| -> f64 {
-        if !(b[0].is_finite() && b[1].is_finite()) {
-            return 90.0;
-        }
-        let (u, v) = (b[0] / s, b[1] / s);
-        if b[0] >= lo_x + s && b[0] < hi_x - s && b[1] >= lo_y + s && b[1] < hi_y - s {
-            if (u.floor() as i64 + v.floor() as i64).rem_euclid(2) == 0 {
-                35.0
-            } else {
-                215.0
-            }
-        } else if b[0] >= lo_x && b[0] < hi_x && b[1] >= lo_y && b[1] < hi_y {
-            215.0
-        } else {
-            90.0
-        }
-    };
     const SS: usize = 4;
     GrayImage::from_fn(width, height, |x, y| {
         let c = [
@@ -299,4 +368,131 @@ pub fn render_pairs(
             (l, rr)
         })
         .collect()
+}
+
+/// Poses of a ChArUco board in the left camera's frame for `n` views, as
+/// [`board_poses`] but every third view placed so that part of the board (at least a
+/// fifth of its corners) is outside the left picture; every view shows at least
+/// `MIN_SHOWN` of the corners in both pictures.
+pub fn charuco_poses(
+    rig: &TrueRig,
+    board: &CharucoBoard,
+    n: usize,
+    max_tilt_deg: f64,
+    seed: u64,
+) -> Vec<(Matrix3<f64>, Vector3<f64>)> {
+    const MIN_SHOWN: f64 = 0.35;
+    let mut rng = Rng::new(seed);
+    let s = board.square_m;
+    let centre = Vector3::new(
+        board.cols as f64 * s / 2.0,
+        board.rows as f64 * s / 2.0,
+        0.0,
+    );
+    let corners: Vec<Vector3<f64>> = (0..board.n_corners())
+        .map(|i| {
+            let c = board.corner(i);
+            Vector3::new(c[0], c[1], 0.0)
+        })
+        .collect();
+    let (w, h) = (rig.width as f64, rig.height as f64);
+    let margin = 0.02 * w.max(h);
+    let mut poses = Vec::new();
+    let mut tries = 0;
+    while poses.len() < n && tries < 100_000 {
+        tries += 1;
+        let i = poses.len();
+        let partial = i % 3 == 2;
+        let z = rng.range(0.45, 1.0);
+        let spread = if partial { (-0.1, 1.1) } else { (0.2, 0.8) };
+        let (u, v) = (
+            rng.range(spread.0, spread.1) * w,
+            rng.range(spread.0, spread.1) * h,
+        );
+        let k = &rig.left.k;
+        let c = Vector3::new((u - k.cx) / k.fx * z, (v - k.cy) / k.fy * z, z);
+        let sx = if i % 2 == 0 { 1.0 } else { -1.0 };
+        let sy = if (i / 2) % 2 == 0 { 1.0 } else { -1.0 };
+        let ax = sx * rng.range(0.3, 1.0) * max_tilt_deg.to_radians();
+        let ay = sy * rng.range(0.3, 1.0) * max_tilt_deg.to_radians();
+        let az = rng.range(-0.3, 0.3);
+        let r = *Rotation3::from_euler_angles(ax, ay, az).matrix();
+        let t = c - r * centre;
+        let shown = |cam: &TrueCamera, to: &dyn Fn(Vector3<f64>) -> Vector3<f64>| {
+            corners
+                .iter()
+                .filter(|p| {
+                    project(cam, &to(r * *p + t)).is_some_and(|q| {
+                        q[0] > margin && q[1] > margin && q[0] < w - margin && q[1] < h - margin
+                    })
+                })
+                .count() as f64
+                / corners.len() as f64
+        };
+        let (l, rr) = (
+            shown(&rig.left, &|p| p),
+            shown(&rig.right, &|p| rig.r * p + rig.t),
+        );
+        let ok = l >= MIN_SHOWN
+            && rr >= MIN_SHOWN
+            && if partial {
+                l <= 0.8
+            } else {
+                l == 1.0 && rr == 1.0
+            };
+        if ok {
+            poses.push((r, t));
+        }
+    }
+    poses
+}
+
+/// `n` rendered pairs of a ChArUco `board` seen by `rig` ([`charuco_poses`]), blurred
+/// by `blur_px` (the lens), then `noise` grey levels of noise (the sensor).
+pub fn render_charuco_pairs(
+    rig: &TrueRig,
+    board: &CharucoBoard,
+    n: usize,
+    max_tilt_deg: f64,
+    noise: f64,
+    blur_px: f64,
+    seed: u64,
+) -> Vec<(GrayImage, GrayImage)> {
+    let poses = charuco_poses(rig, board, n, max_tilt_deg, seed);
+    let mut rng = Rng::new(seed ^ 0x5eed);
+    poses
+        .iter()
+        .map(|(r, t)| {
+            let l = render_charuco_view(
+                &rig.left,
+                rig.width,
+                rig.height,
+                board,
+                &(*r, *t),
+                0.0,
+                &mut rng,
+            );
+            let right_pose = (rig.r * r, rig.r * t + rig.t);
+            let rr = render_charuco_view(
+                &rig.right,
+                rig.width,
+                rig.height,
+                board,
+                &right_pose,
+                0.0,
+                &mut rng,
+            );
+            (
+                add_noise(&blur(&l, blur_px), noise, &mut rng),
+                add_noise(&blur(&rr, blur_px), noise, &mut rng),
+            )
+        })
+        .collect()
+}
+
+/// `image` with Gaussian noise of `sigma` grey levels, clamped to 0–255.
+pub fn add_noise(image: &GrayImage, sigma: f64, rng: &mut Rng) -> GrayImage {
+    GrayImage::from_fn(image.width(), image.height(), |x, y| {
+        (image.get(x, y) as f64 + sigma * rng.normal()).clamp(0.0, 255.0) as f32
+    })
 }

@@ -42,6 +42,7 @@ fn views() -> &'static (TrueRig, Vec<ViewCorners>) {
                 ViewCorners {
                     names: vec![format!("left{i}"), format!("right{i}")],
                     corners: vec![cl, cr],
+                    ids: Vec::new(),
                 }
             })
             .collect();
@@ -190,6 +191,7 @@ fn one_camera_alone_is_calibrated_too() {
         .map(|v| ViewCorners {
             names: vec![v.names[0].clone()],
             corners: vec![v.corners[0].clone()],
+            ids: Vec::new(),
         })
         .collect();
     let cal = calibrate(&mono, &board(), rig.width, rig.height, &options()).unwrap();
@@ -211,6 +213,7 @@ fn fewer_than_three_views_is_a_clear_error() {
     two.push(ViewCorners {
         names: vec!["left9".into(), "right9".into()],
         corners: vec![views[2].corners[0].clone(), None],
+        ids: Vec::new(),
     });
     let e = calibrate(&two, &board(), rig.width, rig.height, &options())
         .unwrap_err()

@@ -6,8 +6,9 @@ use anyhow::{bail, Context, Result};
 use clap::Args;
 use std::path::PathBuf;
 use stereodist_calibrate::{
-    calibrate, detect_views, find_pairs, parse_board, parse_square, read_pairs_csv,
-    to_opencv_mono_yaml, to_opencv_yaml, write_coverage_png, Board, LensModel, Options, PictureSet,
+    calibrate, charuco_inner_board, detect_charuco_views, detect_views, find_pairs, parse_board,
+    parse_charuco, parse_square, read_pairs_csv, to_opencv_mono_yaml, to_opencv_yaml,
+    write_coverage_png, Board, LensModel, Options, PictureSet,
 };
 
 #[derive(Args, Debug)]
@@ -15,13 +16,23 @@ pub struct CalibrateArgs {
     /// Folder of pictures: pairs named left*.EXT / right*.EXT with the same rest of the
     /// name (left01.jpg, right01.jpg), or with --mono any pictures of one camera.
     pub dir: PathBuf,
-    /// Inner corners of the chessboard, COLSxROWS (a 10x7-square board has 9x6).
+    /// Inner corners of the chessboard, COLSxROWS (a 10x7-square board has 9x6); or a
+    /// ChArUco board as charuco:COLSxROWS in squares, as OpenCV's CharucoBoard((COLS,
+    /// ROWS), ...), with --marker and --dict. A ChArUco board may be partly outside the
+    /// picture: each picture needs 6 of its corners.
     #[arg(long, value_name = "COLSxROWS")]
     pub board: String,
     /// Side of one square, with its unit: 25mm, 2.5cm, 1in. It sets the scale of T
     /// (written in metres). Unknown? Give 1mm and read T as squares × 1000.
     #[arg(long, value_name = "LENGTH")]
     pub square: String,
+    /// ChArUco: side of one marker (inside its square), with its unit: 22mm.
+    #[arg(long, value_name = "LENGTH")]
+    pub marker: Option<String>,
+    /// ChArUco: the markers' dictionary, as OpenCV's DICT_5X5_100: 4x4_50, 5x5_100,
+    /// 6x6_250, 7x7_1000 … (4x4 to 7x7, 50, 100, 250 or 1000 markers).
+    #[arg(long, value_name = "NAME")]
+    pub dict: Option<String>,
     /// Where to write the calibration: .yml/.yaml (OpenCV FileStorage: K1 D1 K2 D2 R T,
     /// R1 R2 P1 P2 Q) or .toml (the stereodist rig file). Both load with --calib.
     #[arg(short = 'o', long = "out", value_name = "FILE")]
@@ -49,8 +60,28 @@ pub struct CalibrateArgs {
 }
 
 pub fn run(a: CalibrateArgs) -> Result<()> {
-    let (cols, rows) = parse_board(&a.board)?;
     let square_m = parse_square(&a.square)?;
+    let charuco = match a.board.trim().strip_prefix("charuco:") {
+        Some(squares) => Some(parse_charuco(
+            squares,
+            square_m,
+            a.marker.as_deref(),
+            a.dict.as_deref(),
+        )?),
+        None => {
+            if a.marker.is_some() || a.dict.is_some() {
+                bail!(
+                    "--marker/--dict: only for a ChArUco board (--board charuco:COLSxROWS), found --board '{}'",
+                    a.board
+                );
+            }
+            None
+        }
+    };
+    let (cols, rows) = match &charuco {
+        Some(b) => (b.cols - 1, b.rows - 1),
+        None => parse_board(&a.board)?,
+    };
     let model = match a.model.as_str() {
         "pinhole" => LensModel::Pinhole { k3: a.k3 },
         "fisheye" => {
@@ -97,7 +128,10 @@ pub fn run(a: CalibrateArgs) -> Result<()> {
         PictureSet::Mono(p) => p.len(),
     };
     let start = std::time::Instant::now();
-    let detected = detect_views(&set, cols, rows)?;
+    let detected = match &charuco {
+        Some(b) => detect_charuco_views(&set, b)?,
+        None => detect_views(&set, cols, rows)?,
+    };
     let found = n_pictures - detected.skipped.len();
     if found == 0 {
         let why = detected
@@ -105,15 +139,26 @@ pub fn run(a: CalibrateArgs) -> Result<()> {
             .first()
             .map(|s| format!("{}: {}", s.0, s.1))
             .unwrap_or_default();
-        bail!("no {cols}x{rows} chessboard found in any of the {n_pictures} pictures (check --board): {why}");
+        match &charuco {
+            Some(b) => bail!(
+                "no {}x{} ChArUco board ({}) found in any of the {n_pictures} pictures (check --board, --dict, --marker): {why}",
+                b.cols,
+                b.rows,
+                b.dictionary.name()
+            ),
+            None => bail!("no {cols}x{rows} chessboard found in any of the {n_pictures} pictures (check --board): {why}"),
+        }
     }
     for (name, why) in &detected.skipped {
         eprintln!("skipped: {name}: {why}");
     }
-    let board = Board {
-        cols,
-        rows,
-        square_m,
+    let board = match &charuco {
+        Some(b) => charuco_inner_board(b),
+        None => Board {
+            cols,
+            rows,
+            square_m,
+        },
     };
     let options = Options {
         model,
@@ -127,8 +172,20 @@ pub fn run(a: CalibrateArgs) -> Result<()> {
         &options,
     )?;
     let elapsed = start.elapsed();
+    let board_text = match &charuco {
+        Some(b) => format!(
+            "ChArUco board {}x{} squares ({}x{} inner corners), {}, marker {:.3} mm",
+            b.cols,
+            b.rows,
+            cols,
+            rows,
+            b.dictionary.name(),
+            b.marker_m * 1e3
+        ),
+        None => format!("board {cols}x{rows} inner corners"),
+    };
     let mut summary = format!(
-        "pictures: {n_pictures} ({found} with the board), {}x{} px; board {cols}x{rows} inner corners, square {:.3} mm\n",
+        "pictures: {n_pictures} ({found} with the board), {}x{} px; {board_text}, square {:.3} mm\n",
         detected.width,
         detected.height,
         square_m * 1e3
