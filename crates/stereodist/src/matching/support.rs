@@ -77,8 +77,10 @@ impl Support {
 /// absolute deviation of the horizontal second difference, which flat areas leave to
 /// the noise alone.
 fn local_noise(img: &GrayImage, x0: usize, y0: usize, x1: usize, y1: usize) -> f32 {
+    // Every fourth row: the median of a few thousand samples is as good as that of the
+    // whole square, at a quarter of the cost of a step every point may take.
     let mut v = Vec::new();
-    for y in y0..=y1 {
+    for y in (y0..=y1).step_by(4) {
         let row = img.row(y);
         for x in (x0 + 1).max(1)..x1.min(img.width() - 2) {
             v.push((row[x - 1] - 2.0 * row[x] + row[x + 1]).abs());
@@ -117,56 +119,57 @@ pub(crate) fn grow_surface(img: &GrayImage, x: usize, y: usize, half: usize) -> 
         }
         s / n
     };
-    let smooth: Vec<f32> = (0..w * h).map(|i| mean3(x0 + i % w, y0 + i / w)).collect();
+    // The 3×3 means only where the flood looks: most floods stop after a few pixels
+    // (texture) or at the square's edge, long before they would have seen it all.
+    let mut smooth = vec![f32::NAN; w * h];
+    let mut smooth_at = |i: usize| {
+        if smooth[i].is_nan() {
+            smooth[i] = mean3(x0 + i % w, y0 + i / w);
+        }
+        smooth[i]
+    };
     let noise = local_noise(img, x0, y0, x1, y1);
     let tol = limits::GROW_TOL_MIN.max(limits::GROW_TOL_NOISE * noise);
-    let seed = smooth[(y - y0) * w + (x - x0)];
+    let seed = smooth_at((y - y0) * w + (x - x0));
     let mut inside = vec![false; w * h];
     let mut stack = vec![(x - x0, y - y0)];
     inside[(y - y0) * w + (x - x0)] = true;
     let mut count = 0usize;
-    let (mut touches_l, mut touches_r, mut touches_t, mut touches_b) = (false, false, false, false);
+    let (mut rx0, mut ry0, mut rx1, mut ry1) = (w, h, 0, 0);
     while let Some((u, v)) = stack.pop() {
         count += 1;
-        touches_l |= u == 0;
-        touches_r |= u == w - 1;
-        touches_t |= v == 0;
-        touches_b |= v == h - 1;
-        let mut push = |u: usize, v: usize| {
+        // A region reaching the edge of the square is not outlined within it.
+        if u == 0 || u == w - 1 || v == 0 || v == h - 1 {
+            return None;
+        }
+        (rx0, ry0, rx1, ry1) = (rx0.min(u), ry0.min(v), rx1.max(u), ry1.max(v));
+        for (u, v) in [(u - 1, v), (u + 1, v), (u, v - 1), (u, v + 1)] {
             let i = v * w + u;
-            if !inside[i] && (smooth[i] - seed).abs() < tol {
+            if !inside[i] && (smooth_at(i) - seed).abs() < tol {
                 inside[i] = true;
                 stack.push((u, v));
             }
-        };
-        if u > 0 {
-            push(u - 1, v);
-        }
-        if u + 1 < w {
-            push(u + 1, v);
-        }
-        if v > 0 {
-            push(u, v - 1);
-        }
-        if v + 1 < h {
-            push(u, v + 1);
         }
     }
-    // A region reaching the edge of the square is not outlined within it.
-    let sides = [touches_l, touches_r, touches_t, touches_b]
-        .iter()
-        .filter(|&&t| t)
-        .count();
-    if count < limits::MIN_REGION_PX || sides > 0 {
+    if count < limits::MIN_REGION_PX {
         return None;
     }
-    fill_enclosed(&mut inside, w, h);
-    let band = dilate(&inside, w, h, limits::BAND_PX);
+    // What follows needs only the region's rectangle with a margin for the band (and a
+    // ring of outside pixels to flood enclosed holes from), not the whole square.
+    let m = limits::BAND_PX.max(1);
+    let (cx0, cy0) = (rx0.saturating_sub(m), ry0.saturating_sub(m));
+    let (cx1, cy1) = ((rx1 + m).min(w - 1), (ry1 + m).min(h - 1));
+    let (cw, ch) = (cx1 - cx0 + 1, cy1 - cy0 + 1);
+    let mut region: Vec<bool> = (0..cw * ch)
+        .map(|i| inside[(cy0 + i / cw) * w + cx0 + i % cw])
+        .collect();
+    fill_enclosed(&mut region, cw, ch);
+    let band = dilate(&region, cw, ch, limits::BAND_PX);
     // Keep the rectangle tight around the support.
-    let (mut bx0, mut by0, mut bx1, mut by1) = (w, h, 0, 0);
-    for v in 0..h {
-        for u in 0..w {
-            if band[v * w + u] {
+    let (mut bx0, mut by0, mut bx1, mut by1) = (cw, ch, 0, 0);
+    for v in 0..ch {
+        for u in 0..cw {
+            if band[v * cw + u] {
                 bx0 = bx0.min(u);
                 by0 = by0.min(v);
                 bx1 = bx1.max(u);
@@ -178,14 +181,14 @@ pub(crate) fn grow_surface(img: &GrayImage, x: usize, y: usize, half: usize) -> 
     let mut weights = vec![0.0f32; sw * sh];
     for v in 0..sh {
         for u in 0..sw {
-            if band[(v + by0) * w + u + bx0] {
+            if band[(v + by0) * cw + u + bx0] {
                 weights[v * sw + u] = 1.0;
             }
         }
     }
     Some(Support {
-        x0: x0 + bx0,
-        y0: y0 + by0,
+        x0: x0 + cx0 + bx0,
+        y0: y0 + cy0 + by0,
         w: sw,
         h: sh,
         weights,
@@ -399,19 +402,8 @@ fn robust_fit(px: &[Px], s: &Support, right: &GrayImage, dy: i32, d0: f64) -> Op
         // hold noise, the outline the background it mixes with), and a variance from
         // their mean would be set by the flat pixels that carry no information.
         let row0 = solve(jtj, [1.0, 0.0, 0.0])?;
-        let mut var_d = 0.0;
-        for a in 0..3 {
-            for b in 0..3 {
-                var_d += row0[a] * meat[a][b] * row0[b];
-            }
-        }
-        let var_a = {
-            let m = px.iter().map(|p| p.k as f64 * p.a as f64).sum::<f64>() / wall;
-            px.iter()
-                .map(|p| p.k as f64 * (p.a as f64 - m).powi(2))
-                .sum::<f64>()
-                .max(1e-9)
-        };
+        let var_d = quadratic_form(&row0, &meat);
+        let var_a = left_spread(px, wall);
         last = Some(Fit {
             disparity: d,
             // Neighbouring residuals are not independent (the lens and the
@@ -426,21 +418,8 @@ fn robust_fit(px: &[Px], s: &Support, right: &GrayImage, dy: i32, d0: f64) -> Op
         if !theta.iter().all(|t| t.is_finite()) || theta[1] <= 0.0 || (theta[0] - d0).abs() > 2.0 {
             return None;
         }
-        // Tukey's biweight on the residuals, scaled by their median absolute value;
-        // the scale never drops below the noise of 8-bit pictures.
         if it >= 1 {
-            let mut a: Vec<f64> = res.iter().map(|r| r.abs()).collect();
-            let mid = a.len() / 2;
-            a.select_nth_unstable_by(mid, f64::total_cmp);
-            let c = 4.685 * (a[mid] * 1.4826).max(1.0);
-            for (rw, r) in robust.iter_mut().zip(&res) {
-                let t = r / c;
-                *rw = if t.abs() < 1.0 {
-                    (1.0 - t * t).powi(2)
-                } else {
-                    0.0
-                };
-            }
+            tukey_weights(&res, &mut robust);
         }
         if it >= 3 && step[0].abs() < 1e-3 {
             break;
@@ -449,6 +428,106 @@ fn robust_fit(px: &[Px], s: &Support, right: &GrayImage, dy: i32, d0: f64) -> Op
     let mut f = last?;
     f.disparity = theta[0];
     Some(f)
+}
+
+/// `vᵀ M v`.
+fn quadratic_form(v: &[f64; 3], m: &[[f64; 3]; 3]) -> f64 {
+    let mut q = 0.0;
+    for a in 0..3 {
+        for b in 0..3 {
+            q += v[a] * m[a][b] * v[b];
+        }
+    }
+    q
+}
+
+/// The weighted sum of squared deviations of the support's left grey levels (weights
+/// summing to `wall`), floored at 1e-9.
+fn left_spread(px: &[Px], wall: f64) -> f64 {
+    let m = px.iter().map(|p| p.k as f64 * p.a as f64).sum::<f64>() / wall;
+    px.iter()
+        .map(|p| p.k as f64 * (p.a as f64 - m).powi(2))
+        .sum::<f64>()
+        .max(1e-9)
+}
+
+/// Tukey's biweight on the residuals, scaled by their median absolute value; the scale
+/// never drops below the noise of 8-bit pictures.
+fn tukey_weights(res: &[f64], robust: &mut [f64]) {
+    let mut a: Vec<f64> = res.iter().map(|r| r.abs()).collect();
+    let mid = a.len() / 2;
+    a.select_nth_unstable_by(mid, f64::total_cmp);
+    let c = 4.685 * (a[mid] * 1.4826).max(1.0);
+    for (rw, r) in robust.iter_mut().zip(res) {
+        let t = r / c;
+        *rw = if t.abs() < 1.0 {
+            (1.0 - t * t).powi(2)
+        } else {
+            0.0
+        };
+    }
+}
+
+/// The support's pixels of non-zero weight, with their left grey levels.
+fn support_pixels(left: &GrayImage, s: &Support) -> Vec<Px> {
+    (0..s.w * s.h)
+        .filter(|&i| s.weights[i] > 0.0)
+        .map(|i| Px {
+            u: i % s.w,
+            v: i / s.w,
+            k: s.weights[i],
+            a: left.get(s.x0 + i % s.w, s.y0 + i / s.w),
+        })
+        .collect()
+}
+
+/// What locates the support: the weighted mean square of its horizontal gradients
+/// (pixels on the picture's border left out).
+fn edge_energy(left: &GrayImage, s: &Support, px: &[Px]) -> f64 {
+    let (mut e, mut t) = (0.0f64, 0.0f64);
+    for p in px {
+        let (x, y) = (s.x0 + p.u, s.y0 + p.v);
+        if x == 0 || y == 0 || x + 1 >= left.width() || y + 1 >= left.height() {
+            continue;
+        }
+        let gx = (left.get(x + 1, y) - left.get(x - 1, y)) as f64 / 2.0;
+        e += p.k as f64 * gx * gx;
+        t += p.k as f64;
+    }
+    e / t.max(1.0)
+}
+
+/// The cost curve over `d_lo..=d_hi` of the best row offset and that offset: the
+/// aligned row in full, the others around its best only, and one of them only when it
+/// beats the aligned row's minimum by 20 %.
+fn best_row(
+    px: &[Px],
+    s: &Support,
+    right: &GrayImage,
+    dys: &[i32],
+    d_lo: i32,
+    d_hi: i32,
+) -> (Vec<f32>, i32) {
+    let dy0 = if dys.contains(&0) { 0 } else { dys[0] };
+    let curve = costs(px, s, right, dy0, d_lo, d_hi);
+    let mut dy_best = dy0;
+    let best0 = argmin(&curve);
+    let c0 = curve[best0];
+    let d0 = d_lo + best0 as i32;
+    let (lo, hi) = ((d0 - 3).max(d_lo), (d0 + 3).min(d_hi));
+    let mut best_cost = c0 * 0.8;
+    for &dy in dys.iter().filter(|&&dy| dy != dy0) {
+        let c = costs(px, s, right, dy, lo, hi);
+        let m = c[argmin(&c)];
+        if m < best_cost {
+            best_cost = m;
+            dy_best = dy;
+        }
+    }
+    if dy_best != dy0 {
+        return (costs(px, s, right, dy_best, d_lo, d_hi), dy_best);
+    }
+    (curve, dy_best)
 }
 
 /// Matches a support: ZNCC over the disparities of `opts` and the rows within its
@@ -479,49 +558,9 @@ pub(crate) fn match_support(
     if dys.is_empty() {
         return PointMatch::border(side);
     }
-    let px: Vec<Px> = (0..s.w * s.h)
-        .filter(|&i| s.weights[i] > 0.0)
-        .map(|i| Px {
-            u: i % s.w,
-            v: i / s.w,
-            k: s.weights[i],
-            a: left.get(s.x0 + i % s.w, s.y0 + i / s.w),
-        })
-        .collect();
-    // What locates the support: its gradients.
-    let energy = {
-        let (mut e, mut t) = (0.0f64, 0.0f64);
-        for p in &px {
-            let (x, y) = (s.x0 + p.u, s.y0 + p.v);
-            if x == 0 || y == 0 || x + 1 >= left.width() || y + 1 >= left.height() {
-                continue;
-            }
-            let gx = (left.get(x + 1, y) - left.get(x - 1, y)) as f64 / 2.0;
-            e += p.k as f64 * gx * gx;
-            t += p.k as f64;
-        }
-        e / t.max(1.0)
-    };
-    // The aligned row in full; the others around its best only, unless they beat it.
-    let dy0 = if dys.contains(&0) { 0 } else { dys[0] };
-    let mut curve = costs(&px, s, right, dy0, d_lo, d_hi);
-    let mut dy_best = dy0;
-    let best0 = argmin(&curve);
-    let c0 = curve[best0];
-    let d0 = d_lo + best0 as i32;
-    let (lo, hi) = ((d0 - 3).max(d_lo), (d0 + 3).min(d_hi));
-    let mut best_cost = c0 * 0.8;
-    for &dy in dys.iter().filter(|&&dy| dy != dy0) {
-        let c = costs(&px, s, right, dy, lo, hi);
-        let m = c[argmin(&c)];
-        if m < best_cost {
-            best_cost = m;
-            dy_best = dy;
-        }
-    }
-    if dy_best != dy0 {
-        curve = costs(&px, s, right, dy_best, d_lo, d_hi);
-    }
+    let px = support_pixels(left, s);
+    let energy = edge_energy(left, s, &px);
+    let (curve, dy_best) = best_row(&px, s, right, &dys, d_lo, d_hi);
     let n = curve.len();
     let best = argmin(&curve);
     let d_int = d_lo + best as i32;
