@@ -289,3 +289,121 @@ fn bad_flags_and_folders_are_one_line_errors() {
         &["no pairs named left*"],
     );
 }
+
+/// Rendered ChArUco pairs (every third view partly outside the picture) and a pair
+/// without the board: calibrated, the pair without it listed and skipped.
+#[test]
+fn calibrate_reads_charuco_boards_seen_in_part() {
+    use stereodist_calibrate::synthetic::{example_rig, render_charuco_pairs};
+    let dir = TempDir::new("calibrate-charuco");
+    let rig = example_rig(0.75);
+    let d: stereodist::calib::charuco::Dictionary = "4x4_50".parse().unwrap();
+    let board = stereodist::calib::charuco::CharucoBoard::new(10, 7, 0.04, 0.03, d).unwrap();
+    let pairs = render_charuco_pairs(&rig, &board, 6, 35.0, 1.5, 0.5, 21);
+    for (i, (l, r)) in pairs.iter().enumerate() {
+        l.save_png(&dir.path(&format!("left{i:02}.png"))).unwrap();
+        r.save_png(&dir.path(&format!("right{i:02}.png"))).unwrap();
+    }
+    for side in ["left", "right"] {
+        image::GrayImage::from_pixel(rig.width as u32, rig.height as u32, image::Luma([128u8]))
+            .save(dir.path(&format!("{side}99.png")))
+            .unwrap();
+    }
+    let yml = dir.path("stereo.yml");
+    let out = stereodist(&[
+        "calibrate",
+        path_str(&dir.0),
+        "--board",
+        "charuco:10x7",
+        "--square",
+        "40mm",
+        "--marker",
+        "30mm",
+        "--dict",
+        "4x4_50",
+        "-o",
+        path_str(&yml),
+    ]);
+    let (stdout, stderr) = (text(&out.stdout), text(&out.stderr));
+    assert!(out.status.success(), "{stderr}");
+    assert!(
+        stderr.contains("skipped:") && stderr.contains("left99.png"),
+        "{stderr}"
+    );
+    assert!(
+        stdout.contains("ChArUco board 10x7 squares (9x6 inner corners), 4x4_50"),
+        "{stdout}"
+    );
+    let rms: f64 = stdout
+        .lines()
+        .find_map(|l| l.strip_prefix("rms_px: "))
+        .unwrap()
+        .parse()
+        .unwrap();
+    assert!(rms < 0.2, "{stdout}");
+    let baseline_mm: f64 = stdout
+        .lines()
+        .find_map(|l| {
+            l.strip_prefix("baseline: ")
+                .and_then(|l| l.split_once("m ("))
+                .and_then(|(_, r)| r.split(' ').next())
+        })
+        .unwrap()
+        .parse()
+        .unwrap();
+    assert!((baseline_mm - rig.t.norm() * 1e3).abs() < 0.2, "{stdout}");
+    assert!(yml.is_file());
+}
+
+#[test]
+fn bad_charuco_flags_are_one_line_errors() {
+    let base = [
+        "calibrate",
+        "/nonexistent",
+        "--board",
+        "charuco:7x5",
+        "--square",
+        "30mm",
+    ];
+    let with = |extra: &[&'static str]| -> Vec<&'static str> {
+        base.iter().copied().chain(extra.iter().copied()).collect()
+    };
+    fails(
+        &with(&["--marker", "22mm", "--dict", "5x5_99"]),
+        &["--dict '5x5_99'", "unknown dictionary", "4x4_50", "6x6_250"],
+    );
+    fails(
+        &with(&["--marker", "30mm", "--dict", "5x5_100"]),
+        &["--marker", "smaller than the square"],
+    );
+    fails(
+        &with(&["--marker", "22", "--dict", "5x5_100"]),
+        &["--marker", "unit"],
+    );
+    fails(&with(&["--dict", "5x5_100"]), &["--marker", "22mm"]);
+    fails(&with(&["--marker", "22mm"]), &["--dict", "5x5_100"]);
+    fails(
+        &[
+            "calibrate",
+            "/nonexistent",
+            "--board",
+            "charuco:7",
+            "--square",
+            "30mm",
+        ],
+        &["--board", "charuco:COLSxROWS"],
+    );
+    fails(
+        &[
+            "calibrate",
+            "/nonexistent",
+            "--board",
+            "9x6",
+            "--square",
+            "25mm",
+            "--dict",
+            "4x4_50",
+        ],
+        &["--dict", "only for a ChArUco board"],
+    );
+}
