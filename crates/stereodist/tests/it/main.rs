@@ -2,6 +2,7 @@
 
 mod align;
 mod cameras;
+mod charuco;
 mod chessboard;
 mod common;
 mod dense;
