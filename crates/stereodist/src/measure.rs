@@ -306,55 +306,78 @@ pub fn measure_points_with_progress(
                 Ok(to_measurement(rig, p, m, false, Matched::Window(cost)))
             })
             .collect(),
-        Method::Auto => {
-            let max_disp = opts.matching.max_disp.min(left.width() as i32 - 1);
-            // A value that checks a window match must be a clear winner of its own.
-            let range = DenseOptions {
-                min_disp: opts.matching.min_disp,
-                max_disp,
-                uniqueness_pct: limits::DENSE_UNIQUENESS_PCT,
-                ..DenseOptions::default()
-            };
-            // Every point's own checks first, so a bad flag fails before the dense map
-            // is paid for.
-            let matches: Vec<PointMatch> = points
-                .par_iter()
-                .map(|&p| {
-                    let m = match_point(left, right, p, &opts.matching);
-                    tick();
-                    m
-                })
-                .collect::<Result<_>>()?;
-            let cells = left.width() as u64
-                * left.height() as u64
-                * (max_disp - opts.matching.min_disp + 1) as u64;
-            let whole = if cells <= limits::WHOLE_PICTURE_CELLS {
-                Some(compute_disparity(left, right, &range)?)
-            } else {
-                None
-            };
-            points
-                .par_iter()
-                .zip(matches)
-                .map(|(&p, m)| {
-                    let local;
-                    let map = match &whole {
-                        Some(map) => Some((map, 0, 0)),
-                        None => match crop_around(left, right, p, &range) {
-                            Some((l, r, x0, y0, crop)) => {
-                                local = compute_disparity(&l, &r, &crop)?;
-                                Some((&local, x0, y0))
-                            }
-                            None => None,
-                        },
-                    };
-                    let out = decide(left, right, rig, p, m, map, cost, &opts.matching);
-                    tick();
-                    Ok(out)
-                })
-                .collect()
-        }
+        Method::Auto => measure_auto(left, right, rig, points, opts, &tick),
     }
+}
+
+/// `auto` for many points: each point's window match, then the decision against the
+/// dense map (of the whole picture, or of a crop around each point when there are few
+/// points on a large pair).
+fn measure_auto(
+    left: &GrayImage,
+    right: &GrayImage,
+    rig: &Rig,
+    points: &[LeftPx],
+    opts: &MeasureOptions,
+    tick: &(dyn Fn() + Sync),
+) -> Result<Vec<Measurement>> {
+    use rayon::prelude::*;
+    let cost = opts.matching.cost;
+    let max_disp = opts.matching.max_disp.min(left.width() as i32 - 1);
+    // A value that checks a window match must be a clear winner of its own.
+    let range = DenseOptions {
+        min_disp: opts.matching.min_disp,
+        max_disp,
+        uniqueness_pct: limits::DENSE_UNIQUENESS_PCT,
+        ..DenseOptions::default()
+    };
+    // Every point's own checks first, so a bad flag fails before the dense map
+    // is paid for.
+    let matches: Vec<PointMatch> = points
+        .par_iter()
+        .map(|&p| {
+            let m = match_point(left, right, p, &opts.matching);
+            tick();
+            m
+        })
+        .collect::<Result<_>>()?;
+    let cells =
+        left.width() as u64 * left.height() as u64 * (max_disp - opts.matching.min_disp + 1) as u64;
+    // A map around each point costs about a crop's cells; past as many points
+    // as crops the whole picture holds, one map of it all is cheaper. The dense
+    // matcher works in strips, so the whole map's memory stays bounded.
+    let crop_cells = (2 * limits::CROP_MARGIN_PX + 1) as u64
+        * (2 * limits::CROP_MARGIN_PX + (max_disp - opts.matching.min_disp) as usize) as u64
+        * (max_disp - opts.matching.min_disp + 1) as u64;
+    let whole = if cells <= limits::WHOLE_PICTURE_CELLS {
+        Some(compute_disparity(left, right, &range)?)
+    } else if (points.len() as u64).saturating_mul(crop_cells) >= cells {
+        // Where the whole map would not fit the dense matcher's memory limit,
+        // the crops still do.
+        compute_disparity(left, right, &range).ok()
+    } else {
+        None
+    };
+    points
+        .par_iter()
+        .zip(matches)
+        .map(|(&p, m)| {
+            let local;
+            let map = match &whole {
+                Some(map) => Some((map, 0, 0)),
+                None => match crop_around(left, right, p, &range) {
+                    Some((l, r, x0, y0, crop)) => {
+                        local = compute_disparity(&l, &r, &crop)?;
+                        Some((&local, x0, y0))
+                    }
+                    None => None,
+                },
+            };
+            let out = decide(left, right, rig, p, m, map, cost, &opts.matching);
+            tick();
+            Ok(out)
+        })
+        .collect()
 }
 
 /// Measures the surface that fills each box `[x0, y0, x1, y1]` (left picture px,
@@ -420,8 +443,9 @@ fn crop_around(
 
 /// Thresholds of the `auto` decision, px.
 mod limits {
-    /// Largest cost volume (pixels × disparities) computed for the whole pair at once,
-    /// 128 MB of 16-bit costs; larger pairs get a dense map around each point instead.
+    /// Largest cost volume (pixels × disparities) computed for the whole pair for any
+    /// number of points; larger pairs get a dense map around each point instead, unless
+    /// there are so many points that the crops would cost more.
     pub const WHOLE_PICTURE_CELLS: u64 = 64_000_000;
     /// Margin of the dense map around a point, px: enough for the semi-global paths to
     /// settle before they reach it.
@@ -628,14 +652,29 @@ fn decide(
             "the dense map has no reliable value here either".to_string(),
         ),
     };
-    let mut note = note;
-    if let (Status::Ok, Some(d), Some((map, x0, y0))) = (m.status, m.disparity_px, map) {
-        if hidden_at(map, p, x0, y0, d) {
-            m.status = Status::Inconsistent;
-            note = format!("at {d:.2} px the point would lie behind its neighbours in the dense map, so it is likely hidden in the right picture (beside a nearer object)");
-        }
+    let note = mark_hidden(&mut m, map, p).unwrap_or(note);
+    with_note(to_measurement(rig, p, m, false, method), note)
+}
+
+/// Marks an ok match inconsistent where at its disparity the point would lie behind
+/// its neighbours in the dense `map` (of the rectangle from `x0`, `y0`), and says why.
+fn mark_hidden(
+    m: &mut PointMatch,
+    map: Option<(&DisparityMap, usize, usize)>,
+    p: LeftPx,
+) -> Option<String> {
+    let (Status::Ok, Some(d), Some((map, x0, y0))) = (m.status, m.disparity_px, map) else {
+        return None;
+    };
+    if !hidden_at(map, p, x0, y0, d) {
+        return None;
     }
-    let mut out = to_measurement(rig, p, m, false, method);
+    m.status = Status::Inconsistent;
+    Some(format!("at {d:.2} px the point would lie behind its neighbours in the dense map, so it is likely hidden in the right picture (beside a nearer object)"))
+}
+
+/// The measurement with `note` after its own note (if any).
+fn with_note(mut out: Measurement, note: String) -> Measurement {
     if out.note.is_empty() {
         out.note = note;
     } else if !note.is_empty() {
