@@ -49,6 +49,7 @@ fn fixture() -> &'static (TrueRig, Pairs, Calibration) {
                 ViewCorners {
                     names: vec![format!("left{i}"), format!("right{i}")],
                     corners: vec![cl, cr],
+                    ids: Vec::new(),
                 }
             })
             .collect();
