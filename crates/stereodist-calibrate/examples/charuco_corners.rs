@@ -10,7 +10,7 @@
 use nalgebra::Vector3;
 use std::fmt::Write as _;
 use stereodist::calib::charuco::{find_charuco, CharucoBoard, Dictionary};
-use stereodist::rectify::{to_pixel, Distortion};
+use stereodist::rectify::to_pixel;
 use stereodist_calibrate::synthetic::{charuco_poses, example_rig, render_charuco_pairs};
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
@@ -38,7 +38,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             } else {
                 (&rig.right, (rig.r * rv, rig.r * tv + rig.t))
             };
-            let dist = Distortion::from_opencv(&cam.dist)?;
+            let dist = cam.dist;
             for id in 0..board.n_corners() {
                 let c = board.corner(id);
                 let p = pr * Vector3::new(c[0], c[1], 0.0) + pt;
