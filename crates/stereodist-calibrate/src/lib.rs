@@ -862,7 +862,7 @@ impl Calibration {
     pub fn warnings(&self) -> Vec<String> {
         let mut out = Vec::new();
         for (c, corners) in self.corners_used.iter().enumerate() {
-            let cov = coverage(corners, self.width, self.height, self.board.long());
+            let cov = coverage(corners, self.width, self.height);
             let side = self.camera_name(c);
             if cov.share < MIN_COVERAGE {
                 out.push(format!(

@@ -117,16 +117,54 @@ pub const CELLS_X: usize = 64;
 /// Grid the coverage is counted on.
 pub const CELLS_Y: usize = 40;
 
-/// The outline of a board: its four outer corners, in order around it.
-fn outline(c: &[[f64; 2]], long: usize) -> [[f64; 2]; 4] {
-    let n = c.len();
-    [c[0], c[long - 1], c[n - 1], c[n - long]]
+/// The outline of the corners one picture found: their convex hull, anticlockwise in
+/// the picture's axes. A whole board's hull is its four outer corners (bowed a little
+/// by the lens); a ChArUco picture that shows part of the board is outlined by the part
+/// it shows.
+fn outline(c: &[[f64; 2]]) -> Vec<[f64; 2]> {
+    let mut p: Vec<[f64; 2]> = c
+        .iter()
+        .copied()
+        .filter(|q| q[0].is_finite() && q[1].is_finite())
+        .collect();
+    p.sort_by(|a, b| a[0].total_cmp(&b[0]).then(a[1].total_cmp(&b[1])));
+    p.dedup();
+    if p.len() < 3 {
+        return p;
+    }
+    let cross = |o: [f64; 2], a: [f64; 2], b: [f64; 2]| {
+        (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0])
+    };
+    // Andrew's monotone chain: the lower chain left to right, then the upper back.
+    let mut hull: Vec<[f64; 2]> = Vec::with_capacity(2 * p.len());
+    for backwards in [false, true] {
+        let start = hull.len();
+        let order: Vec<[f64; 2]> = if backwards {
+            p.iter().rev().copied().collect()
+        } else {
+            p.clone()
+        };
+        for q in order {
+            while hull.len() >= start + 2
+                && cross(hull[hull.len() - 2], hull[hull.len() - 1], q) <= 0.0
+            {
+                hull.pop();
+            }
+            hull.push(q);
+        }
+        hull.pop();
+    }
+    hull
 }
 
-fn inside(q: &[[f64; 2]; 4], p: [f64; 2]) -> bool {
+/// Whether `p` lies in the convex polygon `q` (in order around it, either way).
+fn inside(q: &[[f64; 2]], p: [f64; 2]) -> bool {
+    if q.len() < 3 {
+        return false;
+    }
     let mut sign = 0.0;
-    for i in 0..4 {
-        let (a, b) = (q[i], q[(i + 1) % 4]);
+    for i in 0..q.len() {
+        let (a, b) = (q[i], q[(i + 1) % q.len()]);
         let cross = (b[0] - a[0]) * (p[1] - a[1]) - (b[1] - a[1]) * (p[0] - a[0]);
         if cross != 0.0 {
             if sign != 0.0 && cross.signum() != sign {
@@ -138,12 +176,12 @@ fn inside(q: &[[f64; 2]; 4], p: [f64; 2]) -> bool {
     true
 }
 
-/// The coverage of the boards `views` (each the corners of one picture, `long` a row)
-/// in a `width`×`height` picture.
-pub fn coverage(views: &[Vec<[f64; 2]>], width: usize, height: usize, long: usize) -> Coverage {
+/// The coverage of the boards `views` (each the corners one picture found) in a
+/// `width`×`height` picture: the cells inside each picture's outline.
+pub fn coverage(views: &[Vec<[f64; 2]>], width: usize, height: usize) -> Coverage {
     let mut cells = vec![0u32; CELLS_X * CELLS_Y];
-    for v in views.iter().filter(|v| v.len() >= long * 2) {
-        let q = outline(v, long);
+    for v in views {
+        let q = outline(v);
         for (i, cell) in cells.iter_mut().enumerate() {
             let (cx, cy) = (i % CELLS_X, i / CELLS_X);
             let p = [
@@ -167,14 +205,13 @@ pub fn write_coverage_png(
     views: &[Vec<[f64; 2]>],
     width: usize,
     height: usize,
-    long: usize,
 ) -> Result<()> {
     let scale = (800.0 / width.max(height) as f64).min(1.0);
     let (w, h) = (
         ((width as f64) * scale).round().max(1.0) as u32,
         ((height as f64) * scale).round().max(1.0) as u32,
     );
-    let cov = coverage(views, width, height, long);
+    let cov = coverage(views, width, height);
     let max = cov.cells.iter().copied().max().unwrap_or(1).max(1) as f64;
     let mut img = image::RgbImage::from_fn(w, h, |x, y| {
         let cx = ((x as f64 + 0.5) / w as f64 * CELLS_X as f64) as usize;
@@ -211,10 +248,10 @@ pub fn write_coverage_png(
         for &p in v {
             dot(p, 1);
         }
-        if v.len() >= 2 * long {
-            let q = outline(v, long);
-            for k in 0..4 {
-                let (a, b) = (q[k], q[(k + 1) % 4]);
+        let q = outline(v);
+        if q.len() >= 3 {
+            for k in 0..q.len() {
+                let (a, b) = (q[k], q[(k + 1) % q.len()]);
                 let steps = ((b[0] - a[0]).hypot(b[1] - a[1]) * scale).ceil().max(1.0) as usize;
                 for s in 0..=steps {
                     let t = s as f64 / steps as f64;
@@ -239,4 +276,45 @@ pub fn write_coverage_png(
     .map_err(|e| Error::invalid(path.display().to_string(), e.to_string()))?;
     stereodist::io::write_atomic(path, &bytes)?;
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Corners over the top-left quarter of a 1280×800 picture, in no board order (as a
+    /// ChArUco picture of part of the board gives them), cover that quarter and nothing
+    /// else; the same corners as a full board in board order cover the same.
+    #[test]
+    fn a_partial_view_covers_the_hull_of_its_corners() {
+        let mut grid: Vec<[f64; 2]> = (0..9)
+            .flat_map(|j| {
+                (0..7).map(move |i| [-0.5 + i as f64 * 640.0 / 6.0, -0.5 + j as f64 * 400.0 / 8.0])
+            })
+            .collect();
+        let board_order = coverage(&[grid.clone()], 1280, 800);
+        assert!(
+            (board_order.share - 0.25).abs() < 1e-9,
+            "{}",
+            board_order.share
+        );
+        // Shuffled deterministically, and with the outer corners gone from the ends.
+        grid.swap(0, 31);
+        grid.reverse();
+        grid.swap(3, 40);
+        let shuffled = coverage(&[grid], 1280, 800);
+        assert_eq!(shuffled.cells, board_order.cells);
+        // A triangle covers about half of its bounding quarter.
+        let tri = coverage(
+            &[vec![[0.0, 0.0], [639.0, 0.0], [0.0, 399.0], [100.0, 50.0]]],
+            1280,
+            800,
+        );
+        assert!(tri.share > 0.10 && tri.share < 0.15, "{}", tri.share);
+        // Two points outline nothing.
+        assert_eq!(
+            coverage(&[vec![[0.0, 0.0], [10.0, 10.0]]], 1280, 800).share,
+            0.0
+        );
+    }
 }

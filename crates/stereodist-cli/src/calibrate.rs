@@ -220,7 +220,7 @@ pub fn run(a: CalibrateArgs) -> Result<()> {
     if let Some(dir) = &a.report {
         for (c, corners) in cal.corners_used.iter().enumerate() {
             let p = dir.join(format!("coverage_{}.png", cal.camera_name(c)));
-            write_coverage_png(&p, corners, cal.width, cal.height, board.long())?;
+            write_coverage_png(&p, corners, cal.width, cal.height)?;
             files.push(p);
         }
         let p = dir.join("summary.txt");
