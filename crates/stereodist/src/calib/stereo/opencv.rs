@@ -29,80 +29,10 @@ pub(super) fn opencv(
         p2: what(path, "P2"),
         size: what(path, "image_width/image_height"),
     };
-    let (width, height) = match (items.get("image_width"), items.get("image_height")) {
-        (Some(w), Some(h)) => (items.size_value(w)?, items.size_value(h)?),
-        (Some(_), None) => {
-            return Err(Error::invalid(
-                what(path, "image_height"),
-                "missing key (image_width is given)",
-            ))
-        }
-        (None, Some(_)) => {
-            return Err(Error::invalid(
-                what(path, "image_width"),
-                "missing key (image_height is given)",
-            ))
-        }
-        (None, None) => match items.get("imageSize") {
-            Some(s) => {
-                keys.size = items.what(s);
-                let v = items.vector(s, &[2])?;
-                let ok = |x: f64| x >= 1.0 && x.fract() == 0.0 && x <= 1e6;
-                if !(ok(v[0]) && ok(v[1])) {
-                    return Err(Error::invalid(
-                        items.what(s),
-                        format!("expected a picture size in pixels, found {v:?}"),
-                    ));
-                }
-                (v[0] as usize, v[1] as usize)
-            }
-            None => (0, 0),
-        },
-    };
+    let (width, height) = picture_size(items, path, &mut keys)?;
     let t = items.vector(ti, &[3])?;
-    let rect_keys = ["R1", "R2", "P1", "P2"];
-    let present: Vec<&str> = rect_keys
-        .iter()
-        .copied()
-        .filter(|k| items.get(k).is_some())
-        .collect();
-    let rectified = if present.is_empty() {
-        None
-    } else {
-        let get = |key: &str| {
-            items.get(key).ok_or_else(|| {
-                Error::invalid(
-                    what(path, key),
-                    format!(
-                        "missing key (R1, R2, P1 and P2 come together; found {})",
-                        present.join(", ")
-                    ),
-                )
-            })
-        };
-        Some(Rectified {
-            width,
-            height,
-            r1: items.mat(get("R1")?)?,
-            r2: items.mat(get("R2")?)?,
-            p1: items.mat(get("P1")?)?,
-            p2: items.mat(get("P2")?)?,
-            q: items.get("Q").map(|q| items.mat(q)).transpose()?,
-        })
-    };
-    // `stereodist calibrate` writes `translation_unit: "m"`; OpenCV's files say nothing.
-    let unit = match items.get("translation_unit") {
-        None => TranslationUnit::Unknown,
-        Some(u) => match items.text(u)?.as_str() {
-            "m" => TranslationUnit::Metres,
-            other => {
-                return Err(Error::invalid(
-                    items.what(u),
-                    format!("expected \"m\", found '{}'", short(other)),
-                ))
-            }
-        },
-    };
+    let rectified = rectified(items, path, width, height)?;
+    let unit = translation_unit(items)?;
     let model = lens_model(items, path)?;
     let lengths = match model {
         DistortionModel::BrownConrady => DIST_LENGTHS,
@@ -125,6 +55,96 @@ pub(super) fn opencv(
     };
     cal.validate()?;
     Ok(cal)
+}
+
+/// The picture size, from `image_width`/`image_height` (this crate's and ROS's writers)
+/// or OpenCV's `imageSize`; a file with neither leaves it to the caller as `(0, 0)`.
+/// `keys.size` follows whichever key the size came from, so errors name it.
+fn picture_size(items: &Items, path: &Path, keys: &mut Keys) -> Result<(usize, usize)> {
+    Ok(
+        match (items.get("image_width"), items.get("image_height")) {
+            (Some(w), Some(h)) => (items.size_value(w)?, items.size_value(h)?),
+            (Some(_), None) => {
+                return Err(Error::invalid(
+                    what(path, "image_height"),
+                    "missing key (image_width is given)",
+                ))
+            }
+            (None, Some(_)) => {
+                return Err(Error::invalid(
+                    what(path, "image_width"),
+                    "missing key (image_height is given)",
+                ))
+            }
+            (None, None) => match items.get("imageSize") {
+                Some(s) => {
+                    keys.size = items.what(s);
+                    let v = items.vector(s, &[2])?;
+                    let ok = |x: f64| x >= 1.0 && x.fract() == 0.0 && x <= 1e6;
+                    if !(ok(v[0]) && ok(v[1])) {
+                        return Err(Error::invalid(
+                            items.what(s),
+                            format!("expected a picture size in pixels, found {v:?}"),
+                        ));
+                    }
+                    (v[0] as usize, v[1] as usize)
+                }
+                None => (0, 0),
+            },
+        },
+    )
+}
+
+/// The rectification `stereoRectify` saved, if any: the four matrices come as a set,
+/// so a partial set is an error that names the missing key.
+fn rectified(items: &Items, path: &Path, width: usize, height: usize) -> Result<Option<Rectified>> {
+    let rect_keys = ["R1", "R2", "P1", "P2"];
+    let present: Vec<&str> = rect_keys
+        .iter()
+        .copied()
+        .filter(|k| items.get(k).is_some())
+        .collect();
+    Ok(if present.is_empty() {
+        None
+    } else {
+        let get = |key: &str| {
+            items.get(key).ok_or_else(|| {
+                Error::invalid(
+                    what(path, key),
+                    format!(
+                        "missing key (R1, R2, P1 and P2 come together; found {})",
+                        present.join(", ")
+                    ),
+                )
+            })
+        };
+        Some(Rectified {
+            width,
+            height,
+            r1: items.mat(get("R1")?)?,
+            r2: items.mat(get("R2")?)?,
+            p1: items.mat(get("P1")?)?,
+            p2: items.mat(get("P2")?)?,
+            q: items.get("Q").map(|q| items.mat(q)).transpose()?,
+        })
+    })
+}
+
+/// `stereodist calibrate` writes `translation_unit: "m"`; OpenCV's files say nothing,
+/// which leaves the unit to the caller.
+fn translation_unit(items: &Items) -> Result<TranslationUnit> {
+    Ok(match items.get("translation_unit") {
+        None => TranslationUnit::Unknown,
+        Some(u) => match items.text(u)?.as_str() {
+            "m" => TranslationUnit::Metres,
+            other => {
+                return Err(Error::invalid(
+                    items.what(u),
+                    format!("expected \"m\", found '{}'", short(other)),
+                ))
+            }
+        },
+    })
 }
 
 /// The names `distortion_model` takes: ROS's (`plumb_bob`, `rational_polynomial`,
