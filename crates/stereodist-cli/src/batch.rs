@@ -27,8 +27,9 @@ use std::sync::Mutex;
 use std::time::Instant;
 use stereodist::dense::Paths;
 use stereodist::io::write_atomic;
-use stereodist::prepare::{Known, RangeSource};
+use stereodist::prepare::{DisparityRange, Known, RangeSource, Solved};
 use stereodist::tooling::default_max_disp;
+use stereodist::PreparedPair;
 use stereodist::{Angle, Cost, Length, Method};
 use stereodist::{DenseCost, DenseMethod};
 
@@ -513,70 +514,20 @@ fn run_item(item: &Item, base: &Path, d: &Defaults, out: &Path) -> Outcome {
                         .context("\"boxes\"")?,
                 );
             }
-            measurements = ms
-                .iter()
-                .map(|m| {
-                    let mut v = serde_json::to_value(m)?;
-                    if let Some(o) = v.as_object_mut() {
-                        o.insert(
-                            "disparity_range_px".into(),
-                            serde_json::json!([range.min_px, range.max_px]),
-                        );
-                        o.insert(
-                            "disparity_range_source".into(),
-                            serde_json::json!(range.source.name()),
-                        );
-                        if let Some(s) = &solved_json {
-                            o.insert("solved".into(), s.clone());
-                        }
-                    }
-                    Ok::<_, serde_json::Error>(v)
-                })
-                .collect::<Result<_, _>>()?;
+            measurements = measurement_values(&ms, &range, solved_json.as_ref())?;
         }
         if let Some(dj) = job.depth {
-            let (min_disp, max_disp) = match given_range(dj.min_disp, dj.max_disp, w) {
-                Some(r) => r,
-                None => (range.min_px, range.max_px),
-            };
-            let opts = dense_options(
-                dj.method,
-                DenseCost::Census,
-                Paths::Eight,
-                false,
-                min_disp,
-                max_disp,
-            );
-            opts.validate(w)
-                .with_context(|| format!("depth: min_disp {min_disp} max_disp {max_disp}"))?;
             let dir = out.join(&item.id);
-            crate::depth::prepare_folder(&dir).with_context(|| format!("{}", dir.display()))?;
-            let ply = dj.ply.then(|| dir.join("cloud.ply"));
-            let colour = match &ply {
-                Some(_) => ply_colour(&pair, &job.left_name)?,
-                None => None,
-            };
-            let map = pair.depth(&opts)?.map;
-            let depth_rig = match &solved {
-                Some(s) => s.apply(pair.rig()),
-                None => pair.rig().clone(),
-            };
-            let written = write_maps(
+            write_item_depth(
                 &pair,
-                &map,
-                &depth_rig,
+                &dj,
+                &range,
+                solved.as_ref(),
+                &job.left_name,
                 &dir,
-                ply.as_deref(),
-                colour.as_ref(),
+                out,
+                &mut files,
             )?;
-            for f in &written.files {
-                let name = f
-                    .file_name()
-                    .map(|n| n.to_string_lossy().into_owned())
-                    .unwrap_or_default();
-                let rel = f.strip_prefix(out).unwrap_or(f);
-                files.insert(name, Value::String(rel.display().to_string()));
-            }
         }
         Ok(measurements)
     })();
@@ -612,6 +563,86 @@ fn run_item(item: &Item, base: &Path, d: &Defaults, out: &Path) -> Outcome {
         };
     }
     outcome
+}
+
+/// Each measurement's JSON, carrying the disparity range it was searched in and the
+/// references solved for the item, so a reader of one measurement needs no other field.
+fn measurement_values<M: serde::Serialize>(
+    ms: &[M],
+    range: &DisparityRange,
+    solved_json: Option<&Value>,
+) -> Result<Vec<Value>, serde_json::Error> {
+    ms.iter()
+        .map(|m| {
+            let mut v = serde_json::to_value(m)?;
+            if let Some(o) = v.as_object_mut() {
+                o.insert(
+                    "disparity_range_px".into(),
+                    serde_json::json!([range.min_px, range.max_px]),
+                );
+                o.insert(
+                    "disparity_range_source".into(),
+                    serde_json::json!(range.source.name()),
+                );
+                if let Some(s) = solved_json {
+                    o.insert("solved".into(), s.clone());
+                }
+            }
+            Ok::<_, serde_json::Error>(v)
+        })
+        .collect()
+}
+
+/// The item's depth map (and cloud) in `dir`, searched in the item's own range unless
+/// the depth job gives one, with the rig the references solved; `files` gains each
+/// file written, relative to `out`.
+#[allow(clippy::too_many_arguments)]
+fn write_item_depth(
+    pair: &PreparedPair,
+    dj: &DepthJob,
+    range: &DisparityRange,
+    solved: Option<&Solved>,
+    left_name: &Path,
+    dir: &Path,
+    out: &Path,
+    files: &mut Map<String, Value>,
+) -> Result<()> {
+    let w = pair.left().width();
+    let (min_disp, max_disp) = match given_range(dj.min_disp, dj.max_disp, w) {
+        Some(r) => r,
+        None => (range.min_px, range.max_px),
+    };
+    let opts = dense_options(
+        dj.method,
+        DenseCost::Census,
+        Paths::Eight,
+        false,
+        min_disp,
+        max_disp,
+    );
+    opts.validate(w)
+        .with_context(|| format!("depth: min_disp {min_disp} max_disp {max_disp}"))?;
+    crate::depth::prepare_folder(dir).with_context(|| format!("{}", dir.display()))?;
+    let ply = dj.ply.then(|| dir.join("cloud.ply"));
+    let colour = match &ply {
+        Some(_) => ply_colour(pair, left_name)?,
+        None => None,
+    };
+    let map = pair.depth(&opts)?.map;
+    let depth_rig = match solved {
+        Some(s) => s.apply(pair.rig()),
+        None => pair.rig().clone(),
+    };
+    let written = write_maps(pair, &map, &depth_rig, dir, ply.as_deref(), colour.as_ref())?;
+    for f in &written.files {
+        let name = f
+            .file_name()
+            .map(|n| n.to_string_lossy().into_owned())
+            .unwrap_or_default();
+        let rel = f.strip_prefix(out).unwrap_or(f);
+        files.insert(name, Value::String(rel.display().to_string()));
+    }
+    Ok(())
 }
 
 /// Writes `DIR/<id>.json` atomically (after every other file of the item).
