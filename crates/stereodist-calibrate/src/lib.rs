@@ -976,6 +976,26 @@ impl Calibration {
             self.iterations
         );
         let _ = writeln!(s, "rms_px: {:.4}", self.rms_px);
+        self.write_cameras(&mut s);
+        if let Some(st) = &self.stereo {
+            self.write_stereo(&mut s, st);
+        }
+        self.write_views(&mut s);
+        let worst: Vec<String> = self
+            .worst_views(3)
+            .iter()
+            .map(|v| format!("{} ({:.3} px)", v.name, v.rms_total_px))
+            .collect();
+        let _ = writeln!(s, "worst views: {}", worst.join(", "));
+        for w in self.warnings() {
+            let _ = writeln!(s, "warning: {w}");
+        }
+        s
+    }
+
+    /// Each camera's intrinsics with their one-sigma errors, so a reader sees which
+    /// parameter the views left loose.
+    fn write_cameras(&self, s: &mut String) {
         for (c, cam) in self.cameras.iter().enumerate() {
             let _ = writeln!(
                 s,
@@ -993,49 +1013,61 @@ impl Calibration {
                 let _ = writeln!(s, "  {n:<3} {v:>14.6} ± {e:.6}{unit}");
             }
         }
-        if let Some(st) = &self.stereo {
-            let rv = stereodist::geometry::rotation_vector(&st.r).map(f64::to_degrees);
-            let angle = (rv[0] * rv[0] + rv[1] * rv[1] + rv[2] * rv[2]).sqrt();
-            let _ = writeln!(
-                s,
-                "baseline: {:.6} ± {:.6} m ({:.3} ± {:.3} mm)",
-                st.baseline_m,
-                st.sigma_baseline_m,
-                st.baseline_m * 1e3,
-                st.sigma_baseline_m * 1e3
-            );
-            let _ = writeln!(
-                s,
-                "T: [{:.6}, {:.6}, {:.6}] ± [{:.6}, {:.6}, {:.6}] m (x_right = R·x_left + T)",
-                st.t[0], st.t[1], st.t[2], st.sigma_t_m[0], st.sigma_t_m[1], st.sigma_t_m[2]
-            );
-            let _ = writeln!(
-                s,
-                "rotation: {angle:.4}° (about x {:.4}°, y {:.4}°, z {:.4}°) ± ({:.4}°, {:.4}°, {:.4}°)",
-                rv[0], rv[1], rv[2], st.sigma_rotation_deg[0], st.sigma_rotation_deg[1], st.sigma_rotation_deg[2]
-            );
-            let _ = writeln!(
-                s,
-                "disparity offset: ± {:.4} px (one sigma; the principal points and the rotation about y together)",
-                st.sigma_disparity_px
-            );
-            let _ = writeln!(s, "expected depth error from the calibration alone (one sigma; matching adds Z²·σ_d/(f·B)):");
-            let f = self.cameras[0].params[0];
-            for z in [1.0, 5.0, 20.0] {
-                if let Some(e) = depth_error_m(self, z) {
-                    let matching = z * z * 0.25 / (f * st.baseline_m);
-                    let _ = writeln!(
-                        s,
-                        "  at {z:>4.0} m: ± {:.4} m ({:.3} %; scale {:.4} m, disparity offset {:.4} m); with 0.25 px matching ± {:.4} m",
-                        e.total_m,
-                        100.0 * e.total_m / z,
-                        e.scale_m,
-                        e.disparity_m,
-                        e.total_m.hypot(matching)
-                    );
-                }
+    }
+
+    /// The baseline, rotation and the depth error they alone imply, in the units a
+    /// distance is judged in rather than the solver's.
+    fn write_stereo(&self, s: &mut String, st: &StereoEstimate) {
+        let rv = stereodist::geometry::rotation_vector(&st.r).map(f64::to_degrees);
+        let angle = (rv[0] * rv[0] + rv[1] * rv[1] + rv[2] * rv[2]).sqrt();
+        let _ = writeln!(
+            s,
+            "baseline: {:.6} ± {:.6} m ({:.3} ± {:.3} mm)",
+            st.baseline_m,
+            st.sigma_baseline_m,
+            st.baseline_m * 1e3,
+            st.sigma_baseline_m * 1e3
+        );
+        let _ = writeln!(
+            s,
+            "T: [{:.6}, {:.6}, {:.6}] ± [{:.6}, {:.6}, {:.6}] m (x_right = R·x_left + T)",
+            st.t[0], st.t[1], st.t[2], st.sigma_t_m[0], st.sigma_t_m[1], st.sigma_t_m[2]
+        );
+        let _ = writeln!(
+            s,
+            "rotation: {angle:.4}° (about x {:.4}°, y {:.4}°, z {:.4}°) ± ({:.4}°, {:.4}°, {:.4}°)",
+            rv[0],
+            rv[1],
+            rv[2],
+            st.sigma_rotation_deg[0],
+            st.sigma_rotation_deg[1],
+            st.sigma_rotation_deg[2]
+        );
+        let _ = writeln!(
+            s,
+            "disparity offset: ± {:.4} px (one sigma; the principal points and the rotation about y together)",
+            st.sigma_disparity_px
+        );
+        let _ = writeln!(s, "expected depth error from the calibration alone (one sigma; matching adds Z²·σ_d/(f·B)):");
+        let f = self.cameras[0].params[0];
+        for z in [1.0, 5.0, 20.0] {
+            if let Some(e) = depth_error_m(self, z) {
+                let matching = z * z * 0.25 / (f * st.baseline_m);
+                let _ = writeln!(
+                    s,
+                    "  at {z:>4.0} m: ± {:.4} m ({:.3} %; scale {:.4} m, disparity offset {:.4} m); with 0.25 px matching ± {:.4} m",
+                    e.total_m,
+                    100.0 * e.total_m / z,
+                    e.scale_m,
+                    e.disparity_m,
+                    e.total_m.hypot(matching)
+                );
             }
         }
+    }
+
+    /// One line per view, so the view to reshoot or drop can be picked out.
+    fn write_views(&self, s: &mut String) {
         let _ = writeln!(
             s,
             "views (rms px{}, tilt, distance):",
@@ -1066,15 +1098,5 @@ impl Calibration {
                 let _ = writeln!(s, "  {:<32} not used (board not found)", v.name);
             }
         }
-        let worst: Vec<String> = self
-            .worst_views(3)
-            .iter()
-            .map(|v| format!("{} ({:.3} px)", v.name, v.rms_total_px))
-            .collect();
-        let _ = writeln!(s, "worst views: {}", worst.join(", "));
-        for w in self.warnings() {
-            let _ = writeln!(s, "warning: {w}");
-        }
-        s
     }
 }
