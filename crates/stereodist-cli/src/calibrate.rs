@@ -93,33 +93,7 @@ pub fn run(a: CalibrateArgs) -> Result<()> {
     if a.k3 && model == LensModel::Fisheye {
         bail!("--k3: the pinhole model's coefficient; --model fisheye always fits k1 k2 k3 k4");
     }
-    enum Out {
-        Yaml(PathBuf),
-        Toml(PathBuf),
-    }
-    let out = match &a.out {
-        None => None,
-        Some(p) => {
-            let ext = p
-                .extension()
-                .and_then(|e| e.to_str())
-                .unwrap_or("")
-                .to_ascii_lowercase();
-            check_file_target(p).with_context(|| format!("-o {}", p.display()))?;
-            match ext.as_str() {
-                "yml" | "yaml" => Some(Out::Yaml(p.clone())),
-                "toml" if a.mono => bail!(
-                    "-o {}: the rig file holds two cameras; write one camera as .yml",
-                    p.display()
-                ),
-                "toml" => Some(Out::Toml(p.clone())),
-                _ => bail!(
-                    "-o {}: expected a .yml, .yaml or .toml file name",
-                    p.display()
-                ),
-            }
-        }
-    };
+    let out = out_target(&a)?;
     if let Some(r) = &a.report {
         prepare_folder(r).with_context(|| format!("--report {}", r.display()))?;
     }
@@ -240,4 +214,38 @@ pub fn run(a: CalibrateArgs) -> Result<()> {
         }
     }
     Ok(())
+}
+
+/// Where `-o` writes: its extension picks the format, checked before any picture is
+/// read so a bad name fails at once rather than after the fit.
+enum Out {
+    Yaml(PathBuf),
+    Toml(PathBuf),
+}
+
+/// `-o`'s target, refused before the pictures are read (see [`Out`]).
+fn out_target(a: &CalibrateArgs) -> Result<Option<Out>> {
+    Ok(match &a.out {
+        None => None,
+        Some(p) => {
+            let ext = p
+                .extension()
+                .and_then(|e| e.to_str())
+                .unwrap_or("")
+                .to_ascii_lowercase();
+            check_file_target(p).with_context(|| format!("-o {}", p.display()))?;
+            match ext.as_str() {
+                "yml" | "yaml" => Some(Out::Yaml(p.clone())),
+                "toml" if a.mono => bail!(
+                    "-o {}: the rig file holds two cameras; write one camera as .yml",
+                    p.display()
+                ),
+                "toml" => Some(Out::Toml(p.clone())),
+                _ => bail!(
+                    "-o {}: expected a .yml, .yaml or .toml file name",
+                    p.display()
+                ),
+            }
+        }
+    })
 }
