@@ -2,13 +2,14 @@
 //! commands read (`--calib`), and a report of how good it is.
 
 use crate::depth::{check_file_target, prepare_folder};
-use anyhow::{bail, Context, Result};
+use anyhow::{anyhow, bail, Context, Result};
 use clap::Args;
 use std::path::PathBuf;
+use stereodist::calib::charuco::CharucoBoard;
 use stereodist_calibrate::{
     calibrate, charuco_inner_board, detect_charuco_views, detect_views, find_pairs, parse_board,
     parse_charuco, parse_square, read_pairs_csv, to_opencv_mono_yaml, to_opencv_yaml,
-    write_coverage_png, Board, LensModel, Options, PictureSet, MODEL_NAMES,
+    write_coverage_png, Board, Detected, LensModel, Options, PictureSet, MODEL_NAMES,
 };
 
 #[derive(Args, Debug)]
@@ -62,27 +63,7 @@ pub struct CalibrateArgs {
 
 pub fn run(a: CalibrateArgs) -> Result<()> {
     let square_m = parse_square(&a.square)?;
-    let charuco = match a.board.trim().strip_prefix("charuco:") {
-        Some(squares) => Some(parse_charuco(
-            squares,
-            square_m,
-            a.marker.as_deref(),
-            a.dict.as_deref(),
-        )?),
-        None => {
-            if a.marker.is_some() || a.dict.is_some() {
-                bail!(
-                    "--marker/--dict: only for a ChArUco board (--board charuco:COLSxROWS), found --board '{}'",
-                    a.board
-                );
-            }
-            None
-        }
-    };
-    let (cols, rows) = match &charuco {
-        Some(b) => (b.cols - 1, b.rows - 1),
-        None => parse_board(&a.board)?,
-    };
+    let (charuco, cols, rows) = board_choice(&a, square_m)?;
     let model = LensModel::from_name(&a.model, a.k3).with_context(|| {
         format!(
             "--model '{}': expected one of {}",
@@ -112,20 +93,13 @@ pub fn run(a: CalibrateArgs) -> Result<()> {
     };
     let found = n_pictures - detected.skipped.len();
     if found == 0 {
-        let why = detected
-            .skipped
-            .first()
-            .map(|s| format!("{}: {}", s.0, s.1))
-            .unwrap_or_default();
-        match &charuco {
-            Some(b) => bail!(
-                "no {}x{} ChArUco board ({}) found in any of the {n_pictures} pictures (check --board, --dict, --marker): {why}",
-                b.cols,
-                b.rows,
-                b.dictionary.name()
-            ),
-            None => bail!("no {cols}x{rows} chessboard found in any of the {n_pictures} pictures (check --board): {why}"),
-        }
+        return Err(no_board(
+            &detected,
+            charuco.as_ref(),
+            cols,
+            rows,
+            n_pictures,
+        ));
     }
     for (name, why) in &detected.skipped {
         eprintln!("skipped: {name}: {why}");
@@ -214,6 +188,58 @@ pub fn run(a: CalibrateArgs) -> Result<()> {
         }
     }
     Ok(())
+}
+
+/// The board `--board` names: a ChArUco board's inner corners come from its squares,
+/// and `--marker`/`--dict` are refused for a chessboard rather than ignored.
+fn board_choice(a: &CalibrateArgs, square_m: f64) -> Result<(Option<CharucoBoard>, usize, usize)> {
+    let charuco = match a.board.trim().strip_prefix("charuco:") {
+        Some(squares) => Some(parse_charuco(
+            squares,
+            square_m,
+            a.marker.as_deref(),
+            a.dict.as_deref(),
+        )?),
+        None => {
+            if a.marker.is_some() || a.dict.is_some() {
+                bail!(
+                    "--marker/--dict: only for a ChArUco board (--board charuco:COLSxROWS), found --board '{}'",
+                    a.board
+                );
+            }
+            None
+        }
+    };
+    let (cols, rows) = match &charuco {
+        Some(b) => (b.cols - 1, b.rows - 1),
+        None => parse_board(&a.board)?,
+    };
+    Ok((charuco, cols, rows))
+}
+
+/// The error when no picture shows the board: the first picture's reason, since a
+/// wrong `--board`/`--dict` fails every picture the same way.
+fn no_board(
+    detected: &Detected,
+    charuco: Option<&CharucoBoard>,
+    cols: usize,
+    rows: usize,
+    n_pictures: usize,
+) -> anyhow::Error {
+    let why = detected
+        .skipped
+        .first()
+        .map(|s| format!("{}: {}", s.0, s.1))
+        .unwrap_or_default();
+    match charuco {
+        Some(b) => anyhow!(
+            "no {}x{} ChArUco board ({}) found in any of the {n_pictures} pictures (check --board, --dict, --marker): {why}",
+            b.cols,
+            b.rows,
+            b.dictionary.name()
+        ),
+        None => anyhow!("no {cols}x{rows} chessboard found in any of the {n_pictures} pictures (check --board): {why}"),
+    }
 }
 
 /// Where `-o` writes: its extension picks the format, checked before any picture is
