@@ -9,7 +9,7 @@ use stereodist::calib::charuco::CharucoBoard;
 use stereodist_calibrate::{
     calibrate, charuco_inner_board, detect_charuco_views, detect_views, find_pairs, parse_board,
     parse_charuco, parse_square, read_pairs_csv, to_opencv_mono_yaml, to_opencv_yaml,
-    write_coverage_png, Board, Detected, LensModel, Options, PictureSet, MODEL_NAMES,
+    write_coverage_png, Board, Calibration, Detected, LensModel, Options, PictureSet, MODEL_NAMES,
 };
 
 #[derive(Args, Debug)]
@@ -124,7 +124,29 @@ pub fn run(a: CalibrateArgs) -> Result<()> {
         &options,
     )?;
     let elapsed = start.elapsed();
-    let board_text = match &charuco {
+    let board_text = board_text(charuco.as_ref(), cols, rows);
+    let mut summary = format!(
+        "pictures: {n_pictures} ({found} with the board), {}x{} px; {board_text}, square {:.3} mm\n",
+        detected.width,
+        detected.height,
+        square_m * 1e3
+    );
+    summary += &cal.summary();
+    summary += &format!("time: {:.2} s\n", elapsed.as_secs_f64());
+    let files = write_outputs(&a, &cal, &board, out.as_ref(), &summary)?;
+    print!("{summary}");
+    if !files.is_empty() {
+        println!("files:");
+        for f in &files {
+            println!("  {}", f.display());
+        }
+    }
+    Ok(())
+}
+
+/// The board line of the summary, so a reader can check it against the printed board.
+fn board_text(charuco: Option<&CharucoBoard>, cols: usize, rows: usize) -> String {
+    match charuco {
         Some(b) => format!(
             "ChArUco board {}x{} squares ({}x{} inner corners), {}, marker {:.3} mm",
             b.cols,
@@ -135,20 +157,23 @@ pub fn run(a: CalibrateArgs) -> Result<()> {
             b.marker_m * 1e3
         ),
         None => format!("board {cols}x{rows} inner corners"),
-    };
-    let mut summary = format!(
-        "pictures: {n_pictures} ({found} with the board), {}x{} px; {board_text}, square {:.3} mm\n",
-        detected.width,
-        detected.height,
-        square_m * 1e3
-    );
-    summary += &cal.summary();
-    summary += &format!("time: {:.2} s\n", elapsed.as_secs_f64());
+    }
+}
+
+/// Writes the `-o` file and the `--report` folder; the report's summary lists every
+/// file, its own included, so the folder describes itself.
+fn write_outputs(
+    a: &CalibrateArgs,
+    cal: &Calibration,
+    board: &Board,
+    out: Option<&Out>,
+    summary: &str,
+) -> Result<Vec<PathBuf>> {
     let mut files = Vec::new();
-    match &out {
+    match out {
         Some(Out::Yaml(p)) => {
             let text = if a.mono {
-                to_opencv_mono_yaml(&cal)
+                to_opencv_mono_yaml(cal)
             } else {
                 to_opencv_yaml(
                     &cal.to_stereo(&format!("stereodist calibrate {}", a.dir.display()))?,
@@ -173,21 +198,14 @@ pub fn run(a: CalibrateArgs) -> Result<()> {
         }
         let p = dir.join("summary.txt");
         files.push(p.clone());
-        let mut text = summary.clone();
+        let mut text = summary.to_string();
         text += "files:\n";
         for f in &files {
             text += &format!("  {}\n", f.display());
         }
         stereodist::io::write_atomic(&p, text.as_bytes())?;
     }
-    print!("{summary}");
-    if !files.is_empty() {
-        println!("files:");
-        for f in &files {
-            println!("  {}", f.display());
-        }
-    }
-    Ok(())
+    Ok(files)
 }
 
 /// The board `--board` names: a ChArUco board's inner corners come from its squares,
