@@ -712,58 +712,7 @@ fn job_of(item: &Item, base: &Path, d: &Defaults) -> Result<Job> {
         _ => bail!("give either \"left\" + \"right\" or \"photo\", not both"),
     };
 
-    let mut camera = d.camera.clone();
-    let focal_fields = ["hfov", "focal_px", "focal_mm", "sensor_width", "focal_35mm"];
-    if focal_fields.iter().any(|k| f.contains_key(*k)) {
-        camera.hfov = None;
-        camera.focal_px = None;
-        camera.focal_mm = None;
-        camera.sensor_width = None;
-        camera.focal_35mm = None;
-    }
-    let given = focal_fields
-        .iter()
-        .filter(|k| f.contains_key(**k) && **k != "sensor_width")
-        .count();
-    if given > 1 {
-        bail!("give one of \"hfov\", \"focal_px\", \"focal_mm\" (with \"sensor_width\"), \"focal_35mm\"");
-    }
-    if let Some(v) = parsed::<Length>(f, "baseline")? {
-        camera.baseline = Some(v);
-    }
-    if let Some(v) = parsed::<Angle>(f, "hfov")? {
-        camera.hfov = Some(v);
-    }
-    if let Some(v) = number(f, "focal_px")? {
-        camera.focal_px = Some(v);
-    }
-    if let Some(v) = text(f, "focal_mm")? {
-        camera.focal_mm = Some(parse_mm(&v).map_err(|e| anyhow!("\"focal_mm\": {e}"))?);
-    }
-    if let Some(v) = parsed::<Length>(f, "sensor_width")? {
-        camera.sensor_width = Some(v);
-    }
-    if let Some(v) = text(f, "focal_35mm")? {
-        camera.focal_35mm = Some(parse_mm(&v).map_err(|e| anyhow!("\"focal_35mm\": {e}"))?);
-    }
-    if camera.focal_mm.is_some() != camera.sensor_width.is_some() {
-        bail!("\"focal_mm\" and \"sensor_width\" go together");
-    }
-    for (k, slot) in [
-        ("cx_left", &mut camera.cx_left),
-        ("cx_right", &mut camera.cx_right),
-        ("cy", &mut camera.cy),
-    ] {
-        if let Some(v) = number(f, k)? {
-            *slot = Some(v);
-        }
-    }
-    if let Some(p) = path("calib")? {
-        camera.calib = Some(p);
-    }
-    if let Some(v) = parsed::<Angle>(f, "convergence")? {
-        camera.convergence = Some(v);
-    }
+    let camera = camera_of(f, &d.camera, &path)?;
 
     let align = boolean(f, "align")?.unwrap_or(d.align);
     let min_disp = int(f, "min_disp")?.or(d.min_disp);
@@ -827,6 +776,68 @@ fn job_of(item: &Item, base: &Path, d: &Defaults) -> Result<Job> {
         depth,
         known: known_of(f)?,
     })
+}
+
+/// The item's camera: its focal fields replace the defaults' as a set, so an item's
+/// `focal_px` is never mixed with a default `hfov`.
+fn camera_of(
+    f: &Map<String, Value>,
+    defaults: &CameraArgs,
+    path: &dyn Fn(&str) -> Result<Option<PathBuf>>,
+) -> Result<CameraArgs> {
+    let mut camera = defaults.clone();
+    let focal_fields = ["hfov", "focal_px", "focal_mm", "sensor_width", "focal_35mm"];
+    if focal_fields.iter().any(|k| f.contains_key(*k)) {
+        camera.hfov = None;
+        camera.focal_px = None;
+        camera.focal_mm = None;
+        camera.sensor_width = None;
+        camera.focal_35mm = None;
+    }
+    let given = focal_fields
+        .iter()
+        .filter(|k| f.contains_key(**k) && **k != "sensor_width")
+        .count();
+    if given > 1 {
+        bail!("give one of \"hfov\", \"focal_px\", \"focal_mm\" (with \"sensor_width\"), \"focal_35mm\"");
+    }
+    if let Some(v) = parsed::<Length>(f, "baseline")? {
+        camera.baseline = Some(v);
+    }
+    if let Some(v) = parsed::<Angle>(f, "hfov")? {
+        camera.hfov = Some(v);
+    }
+    if let Some(v) = number(f, "focal_px")? {
+        camera.focal_px = Some(v);
+    }
+    if let Some(v) = text(f, "focal_mm")? {
+        camera.focal_mm = Some(parse_mm(&v).map_err(|e| anyhow!("\"focal_mm\": {e}"))?);
+    }
+    if let Some(v) = parsed::<Length>(f, "sensor_width")? {
+        camera.sensor_width = Some(v);
+    }
+    if let Some(v) = text(f, "focal_35mm")? {
+        camera.focal_35mm = Some(parse_mm(&v).map_err(|e| anyhow!("\"focal_35mm\": {e}"))?);
+    }
+    if camera.focal_mm.is_some() != camera.sensor_width.is_some() {
+        bail!("\"focal_mm\" and \"sensor_width\" go together");
+    }
+    for (k, slot) in [
+        ("cx_left", &mut camera.cx_left),
+        ("cx_right", &mut camera.cx_right),
+        ("cy", &mut camera.cy),
+    ] {
+        if let Some(v) = number(f, k)? {
+            *slot = Some(v);
+        }
+    }
+    if let Some(p) = path("calib")? {
+        camera.calib = Some(p);
+    }
+    if let Some(v) = parsed::<Angle>(f, "convergence")? {
+        camera.convergence = Some(v);
+    }
+    Ok(camera)
 }
 
 /// The item's `known_distance`, `known_length` and `far_at`, each one value as its
