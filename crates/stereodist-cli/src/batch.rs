@@ -728,25 +728,7 @@ fn job_of(item: &Item, base: &Path, d: &Defaults) -> Result<Job> {
         no_refine: false,
     };
 
-    let mut points = Vec::new();
-    if let Some(v) = f.get("points") {
-        points.extend(points_of(v)?);
-    }
-    if let Some(p) = path("points_file")? {
-        points.extend(read_points(&p).context("\"points_file\"")?);
-    }
-    if !f.contains_key("points") && !f.contains_key("points_file") {
-        points = d
-            .points
-            .iter()
-            .map(|p| PointArg {
-                x: p.x,
-                y: p.y,
-                label: p.label.clone(),
-                source: p.source.clone(),
-            })
-            .collect();
-    }
+    let points = item_points(f, d, &path)?;
 
     let depth = match f.get("depth") {
         None if d.depth => Some(DepthJob {
@@ -776,6 +758,35 @@ fn job_of(item: &Item, base: &Path, d: &Defaults) -> Result<Job> {
         depth,
         known: known_of(f)?,
     })
+}
+
+/// The item's points, from `points` and `points_file` together; an item with neither
+/// measures the defaults' points, so one `--at` serves a whole batch.
+fn item_points(
+    f: &Map<String, Value>,
+    d: &Defaults,
+    path: &dyn Fn(&str) -> Result<Option<PathBuf>>,
+) -> Result<Vec<PointArg>> {
+    let mut points = Vec::new();
+    if let Some(v) = f.get("points") {
+        points.extend(points_of(v)?);
+    }
+    if let Some(p) = path("points_file")? {
+        points.extend(read_points(&p).context("\"points_file\"")?);
+    }
+    if !f.contains_key("points") && !f.contains_key("points_file") {
+        points = d
+            .points
+            .iter()
+            .map(|p| PointArg {
+                x: p.x,
+                y: p.y,
+                label: p.label.clone(),
+                source: p.source.clone(),
+            })
+            .collect();
+    }
+    Ok(points)
 }
 
 /// The item's camera: its focal fields replace the defaults' as a set, so an item's
