@@ -265,9 +265,41 @@ pub fn run(a: DepthArgs) -> Result<()> {
     let writing = t.elapsed();
     progress.finish();
 
+    let s = report(
+        &pair,
+        &opts,
+        &rig,
+        &stats,
+        &remarks,
+        &written,
+        a.ply.as_deref(),
+        [matching, writing],
+        started,
+    );
+    let mut out = std::io::stdout().lock();
+    out.write_all(s.as_bytes())?;
+    out.flush()?;
+    Ok(())
+}
+
+/// The printed report, built whole so it reaches stdout in one write after the files
+/// exist; "in all" is timed up to that write.
+#[allow(clippy::too_many_arguments)]
+fn report(
+    pair: &PreparedPair,
+    opts: &DenseOptions,
+    rig: &Rig,
+    stats: &stereodist::output::DepthStats,
+    remarks: &[String],
+    written: &WrittenFiles,
+    ply: Option<&Path>,
+    [matching, writing]: [std::time::Duration; 2],
+    started: Instant,
+) -> String {
+    let (w, h) = (pair.left().width(), pair.left().height());
     let mut s = String::new();
     let _ = writeln!(s, "size: {w}x{h} px");
-    for r in &remarks {
+    for r in remarks {
         let _ = writeln!(s, "{r}");
     }
     let _ = writeln!(
@@ -337,17 +369,14 @@ pub fn run(a: DepthArgs) -> Result<()> {
         writing.as_secs_f64(),
         started.elapsed().as_secs_f64()
     );
-    if let (Some(p), Some(n)) = (&a.ply, written.ply_points) {
+    if let (Some(p), Some(n)) = (ply, written.ply_points) {
         let _ = writeln!(s, "point cloud: {n} points in {}", p.display());
     }
     let _ = writeln!(s, "files:");
     for f in &written.files {
         let _ = writeln!(s, "  {}", f.display());
     }
-    let mut out = std::io::stdout().lock();
-    out.write_all(s.as_bytes())?;
-    out.flush()?;
-    Ok(())
+    s
 }
 
 /// Creates the output folder and proves it writable with a file that is removed
