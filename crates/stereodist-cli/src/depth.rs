@@ -183,16 +183,7 @@ pub fn run(a: DepthArgs) -> Result<()> {
         .map(|w| format!("warning: {w}"))
         .collect();
     if a.align {
-        progress.spin("aligning the pictures");
-        let opts = align_options_for(a.min_disp.unwrap_or(0), a.max_disp);
-        let found = pair.align(&opts).context("--align")?;
-        remarks.push(format!("align: {}", found.summary()));
-        remarks.extend(
-            found
-                .warnings()
-                .iter()
-                .map(|w| format!("warning: --align: {w}")),
-        );
+        align(&mut pair, &a, &progress, &mut remarks)?;
     }
     let (w, h) = (pair.left().width(), pair.left().height());
     progress.spin("estimating the disparity range");
@@ -232,13 +223,7 @@ pub fn run(a: DepthArgs) -> Result<()> {
         )
     })?;
 
-    // Everything that can be refused is refused before the long computation.
-    prepare_folder(&a.out).with_context(|| format!("--out {}", a.out.display()))?;
-    stereodist::output::check_depth_targets(&a.out, None)
-        .with_context(|| format!("--out {}", a.out.display()))?;
-    if let Some(ply) = &a.ply {
-        check_file_target(ply).with_context(|| format!("--ply {}", ply.display()))?;
-    }
+    refuse_bad_targets(&a)?;
     let colour = match &a.ply {
         Some(_) => ply_colour(&pair, &a.pair.left)?,
         None => None,
@@ -279,6 +264,37 @@ pub fn run(a: DepthArgs) -> Result<()> {
     let mut out = std::io::stdout().lock();
     out.write_all(s.as_bytes())?;
     out.flush()?;
+    Ok(())
+}
+
+/// `--align` in the searched range, its findings and warnings kept as remarks.
+fn align(
+    pair: &mut PreparedPair,
+    a: &DepthArgs,
+    progress: &Bar,
+    remarks: &mut Vec<String>,
+) -> Result<()> {
+    progress.spin("aligning the pictures");
+    let opts = align_options_for(a.min_disp.unwrap_or(0), a.max_disp);
+    let found = pair.align(&opts).context("--align")?;
+    remarks.push(format!("align: {}", found.summary()));
+    remarks.extend(
+        found
+            .warnings()
+            .iter()
+            .map(|w| format!("warning: --align: {w}")),
+    );
+    Ok(())
+}
+
+/// Everything that can be refused is refused before the long computation.
+fn refuse_bad_targets(a: &DepthArgs) -> Result<()> {
+    prepare_folder(&a.out).with_context(|| format!("--out {}", a.out.display()))?;
+    stereodist::output::check_depth_targets(&a.out, None)
+        .with_context(|| format!("--out {}", a.out.display()))?;
+    if let Some(ply) = &a.ply {
+        check_file_target(ply).with_context(|| format!("--ply {}", ply.display()))?;
+    }
     Ok(())
 }
 
