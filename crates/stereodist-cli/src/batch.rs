@@ -27,8 +27,9 @@ use std::sync::Mutex;
 use std::time::Instant;
 use stereodist::dense::Paths;
 use stereodist::io::write_atomic;
-use stereodist::prepare::{Known, RangeSource};
+use stereodist::prepare::{DisparityRange, Known, RangeSource, Solved};
 use stereodist::tooling::default_max_disp;
+use stereodist::PreparedPair;
 use stereodist::{Angle, Cost, Length, Method};
 use stereodist::{DenseCost, DenseMethod};
 
@@ -513,70 +514,20 @@ fn run_item(item: &Item, base: &Path, d: &Defaults, out: &Path) -> Outcome {
                         .context("\"boxes\"")?,
                 );
             }
-            measurements = ms
-                .iter()
-                .map(|m| {
-                    let mut v = serde_json::to_value(m)?;
-                    if let Some(o) = v.as_object_mut() {
-                        o.insert(
-                            "disparity_range_px".into(),
-                            serde_json::json!([range.min_px, range.max_px]),
-                        );
-                        o.insert(
-                            "disparity_range_source".into(),
-                            serde_json::json!(range.source.name()),
-                        );
-                        if let Some(s) = &solved_json {
-                            o.insert("solved".into(), s.clone());
-                        }
-                    }
-                    Ok::<_, serde_json::Error>(v)
-                })
-                .collect::<Result<_, _>>()?;
+            measurements = measurement_values(&ms, &range, solved_json.as_ref())?;
         }
         if let Some(dj) = job.depth {
-            let (min_disp, max_disp) = match given_range(dj.min_disp, dj.max_disp, w) {
-                Some(r) => r,
-                None => (range.min_px, range.max_px),
-            };
-            let opts = dense_options(
-                dj.method,
-                DenseCost::Census,
-                Paths::Eight,
-                false,
-                min_disp,
-                max_disp,
-            );
-            opts.validate(w)
-                .with_context(|| format!("depth: min_disp {min_disp} max_disp {max_disp}"))?;
             let dir = out.join(&item.id);
-            crate::depth::prepare_folder(&dir).with_context(|| format!("{}", dir.display()))?;
-            let ply = dj.ply.then(|| dir.join("cloud.ply"));
-            let colour = match &ply {
-                Some(_) => ply_colour(&pair, &job.left_name)?,
-                None => None,
-            };
-            let map = pair.depth(&opts)?.map;
-            let depth_rig = match &solved {
-                Some(s) => s.apply(pair.rig()),
-                None => pair.rig().clone(),
-            };
-            let written = write_maps(
+            write_item_depth(
                 &pair,
-                &map,
-                &depth_rig,
+                &dj,
+                &range,
+                solved.as_ref(),
+                &job.left_name,
                 &dir,
-                ply.as_deref(),
-                colour.as_ref(),
+                out,
+                &mut files,
             )?;
-            for f in &written.files {
-                let name = f
-                    .file_name()
-                    .map(|n| n.to_string_lossy().into_owned())
-                    .unwrap_or_default();
-                let rel = f.strip_prefix(out).unwrap_or(f);
-                files.insert(name, Value::String(rel.display().to_string()));
-            }
         }
         Ok(measurements)
     })();
@@ -612,6 +563,86 @@ fn run_item(item: &Item, base: &Path, d: &Defaults, out: &Path) -> Outcome {
         };
     }
     outcome
+}
+
+/// Each measurement's JSON, carrying the disparity range it was searched in and the
+/// references solved for the item, so a reader of one measurement needs no other field.
+fn measurement_values<M: serde::Serialize>(
+    ms: &[M],
+    range: &DisparityRange,
+    solved_json: Option<&Value>,
+) -> Result<Vec<Value>, serde_json::Error> {
+    ms.iter()
+        .map(|m| {
+            let mut v = serde_json::to_value(m)?;
+            if let Some(o) = v.as_object_mut() {
+                o.insert(
+                    "disparity_range_px".into(),
+                    serde_json::json!([range.min_px, range.max_px]),
+                );
+                o.insert(
+                    "disparity_range_source".into(),
+                    serde_json::json!(range.source.name()),
+                );
+                if let Some(s) = solved_json {
+                    o.insert("solved".into(), s.clone());
+                }
+            }
+            Ok::<_, serde_json::Error>(v)
+        })
+        .collect()
+}
+
+/// The item's depth map (and cloud) in `dir`, searched in the item's own range unless
+/// the depth job gives one, with the rig the references solved; `files` gains each
+/// file written, relative to `out`.
+#[allow(clippy::too_many_arguments)]
+fn write_item_depth(
+    pair: &PreparedPair,
+    dj: &DepthJob,
+    range: &DisparityRange,
+    solved: Option<&Solved>,
+    left_name: &Path,
+    dir: &Path,
+    out: &Path,
+    files: &mut Map<String, Value>,
+) -> Result<()> {
+    let w = pair.left().width();
+    let (min_disp, max_disp) = match given_range(dj.min_disp, dj.max_disp, w) {
+        Some(r) => r,
+        None => (range.min_px, range.max_px),
+    };
+    let opts = dense_options(
+        dj.method,
+        DenseCost::Census,
+        Paths::Eight,
+        false,
+        min_disp,
+        max_disp,
+    );
+    opts.validate(w)
+        .with_context(|| format!("depth: min_disp {min_disp} max_disp {max_disp}"))?;
+    crate::depth::prepare_folder(dir).with_context(|| format!("{}", dir.display()))?;
+    let ply = dj.ply.then(|| dir.join("cloud.ply"));
+    let colour = match &ply {
+        Some(_) => ply_colour(pair, left_name)?,
+        None => None,
+    };
+    let map = pair.depth(&opts)?.map;
+    let depth_rig = match solved {
+        Some(s) => s.apply(pair.rig()),
+        None => pair.rig().clone(),
+    };
+    let written = write_maps(pair, &map, &depth_rig, dir, ply.as_deref(), colour.as_ref())?;
+    for f in &written.files {
+        let name = f
+            .file_name()
+            .map(|n| n.to_string_lossy().into_owned())
+            .unwrap_or_default();
+        let rel = f.strip_prefix(out).unwrap_or(f);
+        files.insert(name, Value::String(rel.display().to_string()));
+    }
+    Ok(())
 }
 
 /// Writes `DIR/<id>.json` atomically (after every other file of the item).
@@ -681,7 +712,91 @@ fn job_of(item: &Item, base: &Path, d: &Defaults) -> Result<Job> {
         _ => bail!("give either \"left\" + \"right\" or \"photo\", not both"),
     };
 
-    let mut camera = d.camera.clone();
+    let camera = camera_of(f, &d.camera, &path)?;
+
+    let align = boolean(f, "align")?.unwrap_or(d.align);
+    let min_disp = int(f, "min_disp")?.or(d.min_disp);
+    let max_disp = int(f, "max_disp")?.or(d.max_disp);
+    let method = parsed::<Method>(f, "method")?.unwrap_or(d.method);
+    let matching = MatchArgs {
+        method,
+        cost: Cost::Zncc,
+        window: None,
+        min_disp,
+        max_disp,
+        vertical_tolerance: 4,
+        no_refine: false,
+    };
+
+    let points = item_points(f, d, &path)?;
+
+    let depth = match f.get("depth") {
+        None if d.depth => Some(DepthJob {
+            method: d.depth_method,
+            min_disp,
+            max_disp,
+            ply: d.ply,
+        }),
+        None => None,
+        Some(v) => depth_of(v, d, min_disp, max_disp)?,
+    };
+    let boxes = match f.get("boxes") {
+        None => Vec::new(),
+        Some(v) => boxes_of(v).context("\"boxes\"")?,
+    };
+    if points.is_empty() && boxes.is_empty() && depth.is_none() {
+        bail!("nothing to do: give \"points\", \"points_file\", \"boxes\" or \"depth\" (or --at, --points, --depth)");
+    }
+    Ok(Job {
+        input,
+        left_name,
+        camera,
+        align,
+        matching,
+        points,
+        boxes,
+        depth,
+        known: known_of(f)?,
+    })
+}
+
+/// The item's points, from `points` and `points_file` together; an item with neither
+/// measures the defaults' points, so one `--at` serves a whole batch.
+fn item_points(
+    f: &Map<String, Value>,
+    d: &Defaults,
+    path: &dyn Fn(&str) -> Result<Option<PathBuf>>,
+) -> Result<Vec<PointArg>> {
+    let mut points = Vec::new();
+    if let Some(v) = f.get("points") {
+        points.extend(points_of(v)?);
+    }
+    if let Some(p) = path("points_file")? {
+        points.extend(read_points(&p).context("\"points_file\"")?);
+    }
+    if !f.contains_key("points") && !f.contains_key("points_file") {
+        points = d
+            .points
+            .iter()
+            .map(|p| PointArg {
+                x: p.x,
+                y: p.y,
+                label: p.label.clone(),
+                source: p.source.clone(),
+            })
+            .collect();
+    }
+    Ok(points)
+}
+
+/// The item's camera: its focal fields replace the defaults' as a set, so an item's
+/// `focal_px` is never mixed with a default `hfov`.
+fn camera_of(
+    f: &Map<String, Value>,
+    defaults: &CameraArgs,
+    path: &dyn Fn(&str) -> Result<Option<PathBuf>>,
+) -> Result<CameraArgs> {
+    let mut camera = defaults.clone();
     let focal_fields = ["hfov", "focal_px", "focal_mm", "sensor_width", "focal_35mm"];
     if focal_fields.iter().any(|k| f.contains_key(*k)) {
         camera.hfov = None;
@@ -733,69 +848,7 @@ fn job_of(item: &Item, base: &Path, d: &Defaults) -> Result<Job> {
     if let Some(v) = parsed::<Angle>(f, "convergence")? {
         camera.convergence = Some(v);
     }
-
-    let align = boolean(f, "align")?.unwrap_or(d.align);
-    let min_disp = int(f, "min_disp")?.or(d.min_disp);
-    let max_disp = int(f, "max_disp")?.or(d.max_disp);
-    let method = parsed::<Method>(f, "method")?.unwrap_or(d.method);
-    let matching = MatchArgs {
-        method,
-        cost: Cost::Zncc,
-        window: None,
-        min_disp,
-        max_disp,
-        vertical_tolerance: 4,
-        no_refine: false,
-    };
-
-    let mut points = Vec::new();
-    if let Some(v) = f.get("points") {
-        points.extend(points_of(v)?);
-    }
-    if let Some(p) = path("points_file")? {
-        points.extend(read_points(&p).context("\"points_file\"")?);
-    }
-    if !f.contains_key("points") && !f.contains_key("points_file") {
-        points = d
-            .points
-            .iter()
-            .map(|p| PointArg {
-                x: p.x,
-                y: p.y,
-                label: p.label.clone(),
-                source: p.source.clone(),
-            })
-            .collect();
-    }
-
-    let depth = match f.get("depth") {
-        None if d.depth => Some(DepthJob {
-            method: d.depth_method,
-            min_disp,
-            max_disp,
-            ply: d.ply,
-        }),
-        None => None,
-        Some(v) => depth_of(v, d, min_disp, max_disp)?,
-    };
-    let boxes = match f.get("boxes") {
-        None => Vec::new(),
-        Some(v) => boxes_of(v).context("\"boxes\"")?,
-    };
-    if points.is_empty() && boxes.is_empty() && depth.is_none() {
-        bail!("nothing to do: give \"points\", \"points_file\", \"boxes\" or \"depth\" (or --at, --points, --depth)");
-    }
-    Ok(Job {
-        input,
-        left_name,
-        camera,
-        align,
-        matching,
-        points,
-        boxes,
-        depth,
-        known: known_of(f)?,
-    })
+    Ok(camera)
 }
 
 /// The item's `known_distance`, `known_length` and `far_at`, each one value as its

@@ -2,13 +2,14 @@
 //! commands read (`--calib`), and a report of how good it is.
 
 use crate::depth::{check_file_target, prepare_folder};
-use anyhow::{bail, Context, Result};
+use anyhow::{anyhow, bail, Context, Result};
 use clap::Args;
 use std::path::PathBuf;
+use stereodist::calib::charuco::CharucoBoard;
 use stereodist_calibrate::{
     calibrate, charuco_inner_board, detect_charuco_views, detect_views, find_pairs, parse_board,
     parse_charuco, parse_square, read_pairs_csv, to_opencv_mono_yaml, to_opencv_yaml,
-    write_coverage_png, Board, LensModel, Options, PictureSet, MODEL_NAMES,
+    write_coverage_png, Board, Calibration, Detected, LensModel, Options, PictureSet, MODEL_NAMES,
 };
 
 #[derive(Args, Debug)]
@@ -62,27 +63,7 @@ pub struct CalibrateArgs {
 
 pub fn run(a: CalibrateArgs) -> Result<()> {
     let square_m = parse_square(&a.square)?;
-    let charuco = match a.board.trim().strip_prefix("charuco:") {
-        Some(squares) => Some(parse_charuco(
-            squares,
-            square_m,
-            a.marker.as_deref(),
-            a.dict.as_deref(),
-        )?),
-        None => {
-            if a.marker.is_some() || a.dict.is_some() {
-                bail!(
-                    "--marker/--dict: only for a ChArUco board (--board charuco:COLSxROWS), found --board '{}'",
-                    a.board
-                );
-            }
-            None
-        }
-    };
-    let (cols, rows) = match &charuco {
-        Some(b) => (b.cols - 1, b.rows - 1),
-        None => parse_board(&a.board)?,
-    };
+    let (charuco, cols, rows) = board_choice(&a, square_m)?;
     let model = LensModel::from_name(&a.model, a.k3).with_context(|| {
         format!(
             "--model '{}': expected one of {}",
@@ -93,33 +74,7 @@ pub fn run(a: CalibrateArgs) -> Result<()> {
     if a.k3 && model == LensModel::Fisheye {
         bail!("--k3: the pinhole model's coefficient; --model fisheye always fits k1 k2 k3 k4");
     }
-    enum Out {
-        Yaml(PathBuf),
-        Toml(PathBuf),
-    }
-    let out = match &a.out {
-        None => None,
-        Some(p) => {
-            let ext = p
-                .extension()
-                .and_then(|e| e.to_str())
-                .unwrap_or("")
-                .to_ascii_lowercase();
-            check_file_target(p).with_context(|| format!("-o {}", p.display()))?;
-            match ext.as_str() {
-                "yml" | "yaml" => Some(Out::Yaml(p.clone())),
-                "toml" if a.mono => bail!(
-                    "-o {}: the rig file holds two cameras; write one camera as .yml",
-                    p.display()
-                ),
-                "toml" => Some(Out::Toml(p.clone())),
-                _ => bail!(
-                    "-o {}: expected a .yml, .yaml or .toml file name",
-                    p.display()
-                ),
-            }
-        }
-    };
+    let out = out_target(&a)?;
     if let Some(r) = &a.report {
         prepare_folder(r).with_context(|| format!("--report {}", r.display()))?;
     }
@@ -138,20 +93,13 @@ pub fn run(a: CalibrateArgs) -> Result<()> {
     };
     let found = n_pictures - detected.skipped.len();
     if found == 0 {
-        let why = detected
-            .skipped
-            .first()
-            .map(|s| format!("{}: {}", s.0, s.1))
-            .unwrap_or_default();
-        match &charuco {
-            Some(b) => bail!(
-                "no {}x{} ChArUco board ({}) found in any of the {n_pictures} pictures (check --board, --dict, --marker): {why}",
-                b.cols,
-                b.rows,
-                b.dictionary.name()
-            ),
-            None => bail!("no {cols}x{rows} chessboard found in any of the {n_pictures} pictures (check --board): {why}"),
-        }
+        return Err(no_board(
+            &detected,
+            charuco.as_ref(),
+            cols,
+            rows,
+            n_pictures,
+        ));
     }
     for (name, why) in &detected.skipped {
         eprintln!("skipped: {name}: {why}");
@@ -176,7 +124,29 @@ pub fn run(a: CalibrateArgs) -> Result<()> {
         &options,
     )?;
     let elapsed = start.elapsed();
-    let board_text = match &charuco {
+    let board_text = board_text(charuco.as_ref(), cols, rows);
+    let mut summary = format!(
+        "pictures: {n_pictures} ({found} with the board), {}x{} px; {board_text}, square {:.3} mm\n",
+        detected.width,
+        detected.height,
+        square_m * 1e3
+    );
+    summary += &cal.summary();
+    summary += &format!("time: {:.2} s\n", elapsed.as_secs_f64());
+    let files = write_outputs(&a, &cal, &board, out.as_ref(), &summary)?;
+    print!("{summary}");
+    if !files.is_empty() {
+        println!("files:");
+        for f in &files {
+            println!("  {}", f.display());
+        }
+    }
+    Ok(())
+}
+
+/// The board line of the summary, so a reader can check it against the printed board.
+fn board_text(charuco: Option<&CharucoBoard>, cols: usize, rows: usize) -> String {
+    match charuco {
         Some(b) => format!(
             "ChArUco board {}x{} squares ({}x{} inner corners), {}, marker {:.3} mm",
             b.cols,
@@ -187,20 +157,23 @@ pub fn run(a: CalibrateArgs) -> Result<()> {
             b.marker_m * 1e3
         ),
         None => format!("board {cols}x{rows} inner corners"),
-    };
-    let mut summary = format!(
-        "pictures: {n_pictures} ({found} with the board), {}x{} px; {board_text}, square {:.3} mm\n",
-        detected.width,
-        detected.height,
-        square_m * 1e3
-    );
-    summary += &cal.summary();
-    summary += &format!("time: {:.2} s\n", elapsed.as_secs_f64());
+    }
+}
+
+/// Writes the `-o` file and the `--report` folder; the report's summary lists every
+/// file, its own included, so the folder describes itself.
+fn write_outputs(
+    a: &CalibrateArgs,
+    cal: &Calibration,
+    board: &Board,
+    out: Option<&Out>,
+    summary: &str,
+) -> Result<Vec<PathBuf>> {
     let mut files = Vec::new();
-    match &out {
+    match out {
         Some(Out::Yaml(p)) => {
             let text = if a.mono {
-                to_opencv_mono_yaml(&cal)
+                to_opencv_mono_yaml(cal)
             } else {
                 to_opencv_yaml(
                     &cal.to_stereo(&format!("stereodist calibrate {}", a.dir.display()))?,
@@ -225,19 +198,98 @@ pub fn run(a: CalibrateArgs) -> Result<()> {
         }
         let p = dir.join("summary.txt");
         files.push(p.clone());
-        let mut text = summary.clone();
+        let mut text = summary.to_string();
         text += "files:\n";
         for f in &files {
             text += &format!("  {}\n", f.display());
         }
         stereodist::io::write_atomic(&p, text.as_bytes())?;
     }
-    print!("{summary}");
-    if !files.is_empty() {
-        println!("files:");
-        for f in &files {
-            println!("  {}", f.display());
+    Ok(files)
+}
+
+/// The board `--board` names: a ChArUco board's inner corners come from its squares,
+/// and `--marker`/`--dict` are refused for a chessboard rather than ignored.
+fn board_choice(a: &CalibrateArgs, square_m: f64) -> Result<(Option<CharucoBoard>, usize, usize)> {
+    let charuco = match a.board.trim().strip_prefix("charuco:") {
+        Some(squares) => Some(parse_charuco(
+            squares,
+            square_m,
+            a.marker.as_deref(),
+            a.dict.as_deref(),
+        )?),
+        None => {
+            if a.marker.is_some() || a.dict.is_some() {
+                bail!(
+                    "--marker/--dict: only for a ChArUco board (--board charuco:COLSxROWS), found --board '{}'",
+                    a.board
+                );
+            }
+            None
         }
+    };
+    let (cols, rows) = match &charuco {
+        Some(b) => (b.cols - 1, b.rows - 1),
+        None => parse_board(&a.board)?,
+    };
+    Ok((charuco, cols, rows))
+}
+
+/// The error when no picture shows the board: the first picture's reason, since a
+/// wrong `--board`/`--dict` fails every picture the same way.
+fn no_board(
+    detected: &Detected,
+    charuco: Option<&CharucoBoard>,
+    cols: usize,
+    rows: usize,
+    n_pictures: usize,
+) -> anyhow::Error {
+    let why = detected
+        .skipped
+        .first()
+        .map(|s| format!("{}: {}", s.0, s.1))
+        .unwrap_or_default();
+    match charuco {
+        Some(b) => anyhow!(
+            "no {}x{} ChArUco board ({}) found in any of the {n_pictures} pictures (check --board, --dict, --marker): {why}",
+            b.cols,
+            b.rows,
+            b.dictionary.name()
+        ),
+        None => anyhow!("no {cols}x{rows} chessboard found in any of the {n_pictures} pictures (check --board): {why}"),
     }
-    Ok(())
+}
+
+/// Where `-o` writes: its extension picks the format, checked before any picture is
+/// read so a bad name fails at once rather than after the fit.
+enum Out {
+    Yaml(PathBuf),
+    Toml(PathBuf),
+}
+
+/// `-o`'s target, refused before the pictures are read (see [`Out`]).
+fn out_target(a: &CalibrateArgs) -> Result<Option<Out>> {
+    Ok(match &a.out {
+        None => None,
+        Some(p) => {
+            let ext = p
+                .extension()
+                .and_then(|e| e.to_str())
+                .unwrap_or("")
+                .to_ascii_lowercase();
+            check_file_target(p).with_context(|| format!("-o {}", p.display()))?;
+            match ext.as_str() {
+                "yml" | "yaml" => Some(Out::Yaml(p.clone())),
+                "toml" if a.mono => bail!(
+                    "-o {}: the rig file holds two cameras; write one camera as .yml",
+                    p.display()
+                ),
+                "toml" => Some(Out::Toml(p.clone())),
+                _ => bail!(
+                    "-o {}: expected a .yml, .yaml or .toml file name",
+                    p.display()
+                ),
+            }
+        }
+    })
 }

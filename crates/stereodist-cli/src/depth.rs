@@ -183,16 +183,7 @@ pub fn run(a: DepthArgs) -> Result<()> {
         .map(|w| format!("warning: {w}"))
         .collect();
     if a.align {
-        progress.spin("aligning the pictures");
-        let opts = align_options_for(a.min_disp.unwrap_or(0), a.max_disp);
-        let found = pair.align(&opts).context("--align")?;
-        remarks.push(format!("align: {}", found.summary()));
-        remarks.extend(
-            found
-                .warnings()
-                .iter()
-                .map(|w| format!("warning: --align: {w}")),
-        );
+        align(&mut pair, &a, &progress, &mut remarks)?;
     }
     let (w, h) = (pair.left().width(), pair.left().height());
     progress.spin("estimating the disparity range");
@@ -232,13 +223,7 @@ pub fn run(a: DepthArgs) -> Result<()> {
         )
     })?;
 
-    // Everything that can be refused is refused before the long computation.
-    prepare_folder(&a.out).with_context(|| format!("--out {}", a.out.display()))?;
-    stereodist::output::check_depth_targets(&a.out, None)
-        .with_context(|| format!("--out {}", a.out.display()))?;
-    if let Some(ply) = &a.ply {
-        check_file_target(ply).with_context(|| format!("--ply {}", ply.display()))?;
-    }
+    refuse_bad_targets(&a)?;
     let colour = match &a.ply {
         Some(_) => ply_colour(&pair, &a.pair.left)?,
         None => None,
@@ -265,9 +250,72 @@ pub fn run(a: DepthArgs) -> Result<()> {
     let writing = t.elapsed();
     progress.finish();
 
+    let s = report(
+        &pair,
+        &opts,
+        &rig,
+        &stats,
+        &remarks,
+        &written,
+        a.ply.as_deref(),
+        [matching, writing],
+        started,
+    );
+    let mut out = std::io::stdout().lock();
+    out.write_all(s.as_bytes())?;
+    out.flush()?;
+    Ok(())
+}
+
+/// `--align` in the searched range, its findings and warnings kept as remarks.
+fn align(
+    pair: &mut PreparedPair,
+    a: &DepthArgs,
+    progress: &Bar,
+    remarks: &mut Vec<String>,
+) -> Result<()> {
+    progress.spin("aligning the pictures");
+    let opts = align_options_for(a.min_disp.unwrap_or(0), a.max_disp);
+    let found = pair.align(&opts).context("--align")?;
+    remarks.push(format!("align: {}", found.summary()));
+    remarks.extend(
+        found
+            .warnings()
+            .iter()
+            .map(|w| format!("warning: --align: {w}")),
+    );
+    Ok(())
+}
+
+/// Everything that can be refused is refused before the long computation.
+fn refuse_bad_targets(a: &DepthArgs) -> Result<()> {
+    prepare_folder(&a.out).with_context(|| format!("--out {}", a.out.display()))?;
+    stereodist::output::check_depth_targets(&a.out, None)
+        .with_context(|| format!("--out {}", a.out.display()))?;
+    if let Some(ply) = &a.ply {
+        check_file_target(ply).with_context(|| format!("--ply {}", ply.display()))?;
+    }
+    Ok(())
+}
+
+/// The printed report, built whole so it reaches stdout in one write after the files
+/// exist; "in all" is timed up to that write.
+#[allow(clippy::too_many_arguments)]
+fn report(
+    pair: &PreparedPair,
+    opts: &DenseOptions,
+    rig: &Rig,
+    stats: &stereodist::output::DepthStats,
+    remarks: &[String],
+    written: &WrittenFiles,
+    ply: Option<&Path>,
+    [matching, writing]: [std::time::Duration; 2],
+    started: Instant,
+) -> String {
+    let (w, h) = (pair.left().width(), pair.left().height());
     let mut s = String::new();
     let _ = writeln!(s, "size: {w}x{h} px");
-    for r in &remarks {
+    for r in remarks {
         let _ = writeln!(s, "{r}");
     }
     let _ = writeln!(
@@ -337,17 +385,14 @@ pub fn run(a: DepthArgs) -> Result<()> {
         writing.as_secs_f64(),
         started.elapsed().as_secs_f64()
     );
-    if let (Some(p), Some(n)) = (&a.ply, written.ply_points) {
+    if let (Some(p), Some(n)) = (ply, written.ply_points) {
         let _ = writeln!(s, "point cloud: {n} points in {}", p.display());
     }
     let _ = writeln!(s, "files:");
     for f in &written.files {
         let _ = writeln!(s, "  {}", f.display());
     }
-    let mut out = std::io::stdout().lock();
-    out.write_all(s.as_bytes())?;
-    out.flush()?;
-    Ok(())
+    s
 }
 
 /// Creates the output folder and proves it writable with a file that is removed
