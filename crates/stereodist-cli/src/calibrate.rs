@@ -133,7 +133,7 @@ pub fn run(a: CalibrateArgs) -> Result<()> {
     );
     summary += &cal.summary();
     summary += &format!("time: {:.2} s\n", elapsed.as_secs_f64());
-    let files = write_outputs(&a, &cal, &board, out.as_ref(), &summary)?;
+    let files = write_outputs(&a, &cal, out.as_ref(), &summary)?;
     print!("{summary}");
     if !files.is_empty() {
         println!("files:");
@@ -165,7 +165,6 @@ fn board_text(charuco: Option<&CharucoBoard>, cols: usize, rows: usize) -> Strin
 fn write_outputs(
     a: &CalibrateArgs,
     cal: &Calibration,
-    board: &Board,
     out: Option<&Out>,
     summary: &str,
 ) -> Result<Vec<PathBuf>> {
