@@ -45,6 +45,8 @@ def main():
             for i in range(big.bytesList.shape[0])
         ]
         out.append(f"/// The {ms}x{ms} markers, in id order.")
+        # Six codes a line; rustfmt would put the long ones one a line (1000 lines each).
+        out.append("#[rustfmt::skip]")
         out.append(f"pub(super) const CODES_{ms}X{ms}: [u64; {len(codes)}] = [")
         width = (ms * ms + 3) // 4
         for i in range(0, len(codes), 6):
