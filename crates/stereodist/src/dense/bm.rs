@@ -1,47 +1,155 @@
 //! Block matching: per-pixel costs summed over a `block × block` window by running box
 //! sums (one add and one subtract per cell and axis, whatever the window), then the
-//! same winner-takes-all and checks as SGM.
+//! winner-takes-all and checks in the same pass as the horizontal sums.
 //!
-//! Bands of rows run in parallel; each keeps the cost rows of its window in a ring,
-//! the column sums of the window's rows, and one row of window sums.
+//! Bands of rows run in parallel; each keeps the column sums of its window's rows and
+//! recomputes the row leaving the window rather than storing cost rows.
 
-use super::cost::CostSource;
-use super::post::{wta_row, WtaParams};
-use super::simd::simd_fn;
-use super::{DenseOptions, DisparityMap};
+use super::cost::{inside, CostSource};
+use super::simd::{lanes_fn, simd_fn, LANES};
+use super::{DenseCost, DenseOptions, DisparityMap};
 use rayon::prelude::*;
 
+/// The census of block matching: 8 neighbours two pixels from the centre (the corners
+/// and edge midpoints of a 5×5 square), one byte a pixel. Bit `k` is set when neighbour
+/// `k` is darker than the centre. A byte's Hamming distance is a `pshufb` table look-up,
+/// 32 disparities an instruction, where the 62-bit census of SGM takes about ten
+/// instructions for 4; summed over the window it is as good a cost: on the shared
+/// cases bad-2 was within ±0.8 points of the 9×7 census (better on 6 of the 8),
+/// and better than the ring of 8 direct neighbours, the 16 of both rings or all 24
+/// of the 5×5 square on most.
+const OFFSETS: [(i64, i64); 8] = [
+    (-2, -2),
+    (0, -2),
+    (2, -2),
+    (-2, 0),
+    (2, 0),
+    (-2, 2),
+    (0, 2),
+    (2, 2),
+];
+
+/// The census bytes of a picture, rows of `stride` bytes (the right picture's rows
+/// reversed and padded at the end, so that every lane of a pixel's chunks reads
+/// inside its row). Borders replicate the edge pixels.
+fn census8(img: &[u8], w: usize, h: usize, stride: usize, reverse: bool) -> Vec<u8> {
+    const R: usize = 2;
+    let mut out = vec![0u8; stride * h];
+    out.par_chunks_mut(stride).enumerate().for_each(|(y, row)| {
+        let mut pad = vec![0u8; w + 2 * R];
+        let bits = &mut row[..w];
+        let centre = &img[y * w..(y + 1) * w];
+        for (b, &(dx, dy)) in OFFSETS.iter().enumerate() {
+            let yy = (y as i64 + dy).clamp(0, h as i64 - 1) as usize;
+            let src = &img[yy * w..(yy + 1) * w];
+            pad[..R].fill(src[0]);
+            pad[R..R + w].copy_from_slice(src);
+            pad[R + w..].fill(src[w - 1]);
+            let nb = &pad[(R as i64 + dx) as usize..][..w];
+            set_bits(bits, nb, centre, b as u32);
+        }
+        if reverse {
+            bits.reverse();
+        }
+    });
+    out
+}
+
+simd_fn! {
+    fn set_bits(bits: &mut [u8], nb: &[u8], centre: &[u8], b: u32) {
+        for ((o, &n), &c) in bits.iter_mut().zip(nb).zip(centre) {
+            *o |= ((n < c) as u8) << b;
+        }
+    }
+}
+
+/// Where a band's cost rows come from.
+enum Costs {
+    /// Census bytes: `left[y·w + x]`, `right_rev[y·rs + w − 1 − x]`.
+    Census {
+        left: Vec<u8>,
+        right_rev: Vec<u8>,
+        rs: usize,
+    },
+    /// Any other cost, one row at a time.
+    Rows(CostSource),
+}
+
+/// The sizes of a run.
+struct Geometry {
+    w: usize,
+    h: usize,
+    min_disp: i32,
+    nd: usize,
+    /// Stride of a pixel in the column sums (a multiple of 16).
+    np: usize,
+    /// `nd` rounded up to 16: the lanes the winner-takes-all reads.
+    np16: usize,
+    /// Right shift of byte costs that would overflow [`NONE`] over a large window.
+    shift: u32,
+}
+
 pub(crate) fn run(
-    costs: &CostSource,
+    kind: DenseCost,
+    left: &[u8],
+    right: &[u8],
+    w: usize,
+    h: usize,
     opts: &DenseOptions,
     progress: &(dyn Fn(f64) + Sync),
 ) -> DisparityMap {
-    let (w, h) = (costs.w, costs.h);
+    let nd = opts.num_disparities();
+    let g = Geometry {
+        w,
+        h,
+        min_disp: opts.min_disp,
+        nd,
+        np: nd.div_ceil(LANES) * LANES,
+        np16: nd.div_ceil(LANES) * LANES,
+        shift: u32::from(super::cost::MAX_COST as usize * opts.block * opts.block >= NONE as usize),
+    };
+    let costs = match kind {
+        DenseCost::Census => {
+            let rs = w + g.np;
+            let (left, right_rev) = rayon::join(
+                || census8(left, w, h, w, false),
+                || census8(right, w, h, rs, true),
+            );
+            Costs::Census {
+                left,
+                right_rev,
+                rs,
+            }
+        }
+        DenseCost::BirchfieldTomasi => {
+            Costs::Rows(CostSource::new(kind, left, right, w, h, opts.min_disp, nd))
+        }
+    };
     let r = opts.block / 2;
-    // Window sums have the 16-lane stride: a third less work for the winner-takes-all
-    // when the range is an odd multiple of 16.
-    let wta = WtaParams::new(opts, costs.min_disp, costs.nd, costs.np16);
+    let wta = Wta {
+        nd,
+        np16: g.np16,
+        min_disp: opts.min_disp,
+        uniqueness_pct: opts.uniqueness_pct,
+        lr: opts.lr_max_diff.map(|m| (m as usize).min(nd)),
+        subpixel: opts.subpixel,
+    };
     // A few bands per thread balance the load; each band re-reads 2r rows.
     let bands = (rayon::current_num_threads() * 2).clamp(1, h.div_ceil(4 * r + 4).max(1));
     let band_h = h.div_ceil(bands);
     let done = std::sync::atomic::AtomicUsize::new(0);
-    let parts: Vec<(Vec<f32>, Vec<f32>)> = (0..bands)
-        .into_par_iter()
-        .map(|b| {
+    let mut data = vec![f32::INFINITY; w * h];
+    let mut confidence = vec![0f32; w * h];
+    data.par_chunks_mut(band_h * w)
+        .zip(confidence.par_chunks_mut(band_h * w))
+        .enumerate()
+        .for_each(|(b, (disp, conf))| {
             let y0 = b * band_h;
-            let y1 = ((b + 1) * band_h).min(h);
-            let part = band(costs, y0, y1, r, &wta);
+            let y1 = y0 + disp.len() / w;
+            band(&costs, &g, y0, y1, r, &wta, disp, conf);
             let n = done.fetch_add(y1 - y0, std::sync::atomic::Ordering::Relaxed) + y1 - y0;
             progress(n as f64 / h as f64);
-            part
-        })
-        .collect();
-    let mut data = Vec::with_capacity(w * h);
-    let mut confidence = Vec::with_capacity(w * h);
-    for (d, c) in parts {
-        data.extend(d);
-        confidence.extend(c);
-    }
+        });
     DisparityMap {
         width: w,
         height: h,
@@ -50,86 +158,493 @@ pub(crate) fn run(
     }
 }
 
+#[allow(clippy::too_many_arguments)]
 fn band(
-    costs: &CostSource,
+    costs: &Costs,
+    g: &Geometry,
     y0: usize,
     y1: usize,
     r: usize,
-    wta: &WtaParams,
-) -> (Vec<f32>, Vec<f32>) {
-    let (w, h, np, np16) = (costs.w, costs.h, costs.np, costs.np16);
-    let n = 2 * r + 1;
+    wta: &Wta,
+    disp: &mut [f32],
+    conf: &mut [f32],
+) {
+    let (w, h, np) = (g.w, g.h, g.np);
     let clamp = |p: i64| p.clamp(0, h as i64 - 1) as usize;
-    let slot = |p: i64| (p + r as i64).rem_euclid(n as i64) as usize;
-    // Padding lanes cost the most; the winner-takes-all ignores them anyway.
-    let pad = super::cost::MAX_COST;
-    let mut ring = vec![costs.new_row(pad); n];
     let mut col = vec![0u16; w * np];
-    let mut fresh = costs.new_row(pad);
-    let mut sums = vec![0u16; w * np16];
-    let mut disp = Vec::with_capacity((y1 - y0) * w);
-    let mut conf = Vec::with_capacity((y1 - y0) * w);
+    let mut scratch = Scratch::new(w, wta);
+    let (mut fresh, mut stale) = match costs {
+        Costs::Rows(src) => (src.new_row(0), src.new_row(0)),
+        _ => (Vec::new(), Vec::new()),
+    };
     for p in y0 as i64 - r as i64..=y0 as i64 + r as i64 {
-        let s = &mut ring[slot(p)];
-        costs.row(clamp(p), s);
-        add_row(&mut col, s);
+        update(costs, g, &mut col, clamp(p), None, &mut fresh, &mut stale);
     }
     for y in y0..y1 {
         if y > y0 {
-            let p_new = (y + r) as i64;
-            costs.row(clamp(p_new), &mut fresh);
-            let s = slot(p_new);
-            replace_row(&mut col, &ring[s], &fresh);
-            std::mem::swap(&mut ring[s], &mut fresh);
+            let add = clamp((y + r) as i64);
+            let sub = clamp(y as i64 - r as i64 - 1);
+            update(costs, g, &mut col, add, Some(sub), &mut fresh, &mut stale);
         }
-        box_row(&col, np, &mut sums, np16, r);
-        let (d, c) = wta_row(&sums, w, wta);
-        disp.extend(d);
-        conf.extend(c);
-    }
-    (disp, conf)
-}
-
-simd_fn! {
-    fn add_row(col: &mut [u16], c: &[u8]) {
-        for (s, &v) in col.iter_mut().zip(c) {
-            *s = s.wrapping_add(v as u16);
-        }
+        let o = (y - y0) * w;
+        wta_row(
+            &col,
+            np,
+            w,
+            r,
+            wta,
+            &mut scratch,
+            &mut disp[o..o + w],
+            &mut conf[o..o + w],
+        );
     }
 }
 
+/// Adds the costs of row `add` to the column sums and subtracts those of `sub`.
+fn update(
+    costs: &Costs,
+    g: &Geometry,
+    col: &mut [u16],
+    add: usize,
+    sub: Option<usize>,
+    fresh: &mut [u8],
+    stale: &mut [u8],
+) {
+    match costs {
+        Costs::Census {
+            left,
+            right_rev,
+            rs,
+        } => {
+            fn rowl(p: &[u8], y: usize, w: usize) -> &[u8] {
+                &p[y * w..(y + 1) * w]
+            }
+            let w = g.w;
+            let rs = *rs;
+            census_update(
+                col,
+                rowl(left, add, w),
+                rowl(right_rev, add, rs),
+                sub.map(|s| rowl(left, s, w)).unwrap_or(&[]),
+                sub.map(|s| rowl(right_rev, s, rs)).unwrap_or(&[]),
+                g.min_disp,
+                g.nd,
+                g.np,
+            );
+        }
+        Costs::Rows(src) => {
+            src.row(add, fresh);
+            match sub {
+                Some(s) => {
+                    src.row(s, stale);
+                    replace_row(col, g.np, stale, fresh, src.np, g.shift);
+                }
+                None => replace_row(col, g.np, &[], fresh, src.np, g.shift),
+            }
+        }
+    }
+}
+
+/// The cost of a disparity outside the right picture: a little below that of unrelated
+/// patches (half the bits), as [`super::cost::OUTSIDE_COST`] is for the 62-bit census.
+const OUTSIDE_C: u8 = 3;
+
 simd_fn! {
-    fn replace_row(col: &mut [u16], old: &[u8], new: &[u8]) {
-        for ((s, &o), &n) in col.iter_mut().zip(old).zip(new) {
-            *s = s.wrapping_add(n as u16).wrapping_sub(o as u16);
+    /// Adds the census costs of one row to the column sums `col[x·np + k]` and, unless
+    /// `l_sub` is empty, subtracts those of another: `l_*` a row of the left census,
+    /// `r_*` the same row of the right one, reversed and padded.
+    fn census_update(
+        col: &mut [u16],
+        l_add: &[u8], r_add: &[u8], l_sub: &[u8], r_sub: &[u8],
+        min_disp: i32, nd: usize, np: usize,
+    ) {
+        let w = l_add.len();
+        let sub = !l_sub.is_empty();
+        let mut span_a = vec![0u8; np];
+        let mut span_s = vec![0u8; np];
+        for (x, c) in col.chunks_exact_mut(np).enumerate() {
+            let (lo, hi) = inside(x, w, min_disp, nd);
+            // right pixel x − min_disp − k is reversed index w − 1 − x + min_disp + k
+            let jb = w as i64 - 1 - x as i64 + min_disp as i64;
+            if lo == 0 && hi == nd {
+                let j0 = jb as usize;
+                let (ls, rs) = if sub {
+                    (l_sub[x], &r_sub[j0..j0 + np])
+                } else {
+                    (0, &r_add[j0..j0 + np])
+                };
+                census_lanes(c, l_add[x], &r_add[j0..j0 + np], ls, rs, sub);
+                continue;
+            }
+            // Near the borders: the lanes inside the right picture into a span, the
+            // others equal to the left census so that they cost nothing; the outside
+            // cost of those lanes is added once, when a row enters without one
+            // leaving (the same lanes are outside in every row).
+            let span = |l: u8, r: &[u8], span: &mut [u8]| {
+                span.fill(l);
+                if hi > lo {
+                    let j = (jb + lo as i64) as usize;
+                    span[lo..hi].copy_from_slice(&r[j..j + hi - lo]);
+                }
+            };
+            span(l_add[x], r_add, &mut span_a);
+            if sub {
+                span(l_sub[x], r_sub, &mut span_s);
+            }
+            census_lanes(c, l_add[x], &span_a, l_sub.get(x).copied().unwrap_or(0), &span_s, sub);
+            if !sub {
+                for (k, v) in c[..nd].iter_mut().enumerate() {
+                    if k < lo || k >= hi {
+                        *v = v.wrapping_add(OUTSIDE_C as u16);
+                    }
+                }
+            }
         }
     }
 }
 
 simd_fn! {
-    /// Horizontal running sums of the column sums (stride `cs`) over `x − r ..= x + r`
-    /// (edge columns replicated), into `sums` (stride `ss ≤ cs`). The `u16` arithmetic
-    /// wraps in between but every final sum fits.
-    fn box_row(col: &[u16], cs: usize, sums: &mut [u16], ss: usize, r: usize) {
-        let w = sums.len() / ss;
+    /// Adds the cost row `new` (stride `ns`) to the column sums (stride `np`) and
+    /// subtracts `old` unless it is empty, each cost shifted right by `shift`.
+    fn replace_row(col: &mut [u16], np: usize, old: &[u8], new: &[u8], ns: usize, shift: u32) {
+        for (x, c) in col.chunks_exact_mut(np).enumerate() {
+            let n = &new[x * ns..][..np];
+            if old.is_empty() {
+                for (s, &v) in c.iter_mut().zip(n) {
+                    *s = s.wrapping_add(v as u16 >> shift);
+                }
+            } else {
+                let o = &old[x * ns..][..np];
+                for ((s, &o), &v) in c.iter_mut().zip(o).zip(n) {
+                    *s = s.wrapping_add(v as u16 >> shift).wrapping_sub(o as u16 >> shift);
+                }
+            }
+        }
+    }
+}
+
+/// `c[i] += popcount(la ^ ra[i]) − popcount(ls ^ rs[i])` (the second term only when
+/// `sub`), for the `c.len()` lanes of one pixel (a multiple of 16).
+#[inline(always)]
+fn census_lanes(c: &mut [u16], la: u8, ra: &[u8], ls: u8, rs: &[u8], sub: bool) {
+    #[cfg(target_arch = "x86_64")]
+    if super::simd::has_avx2() {
+        // SAFETY: the CPU has AVX2; the slices hold c.len() elements (checked).
+        unsafe { census_lanes_avx2(c, la, ra, ls, rs, sub) };
+        return;
+    }
+    let n = c.len();
+    for i in 0..n {
+        let a = (la ^ ra[i]).count_ones() as u16;
+        let s = if sub {
+            (ls ^ rs[i]).count_ones() as u16
+        } else {
+            0
+        };
+        c[i] = c[i].wrapping_add(a).wrapping_sub(s);
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+#[inline]
+unsafe fn census_lanes_avx2(c: &mut [u16], la: u8, ra: &[u8], ls: u8, rs: &[u8], sub: bool) {
+    use std::arch::x86_64::*;
+    let n = c.len();
+    assert!(n % LANES == 0 && ra.len() >= n && rs.len() >= n);
+    let lut = _mm256_setr_epi8(
+        0, 1, 1, 2, 1, 2, 2, 3, 1, 2, 2, 3, 2, 3, 3, 4, 0, 1, 1, 2, 1, 2, 2, 3, 1, 2, 2, 3, 2, 3,
+        3, 4,
+    );
+    let nib = _mm256_set1_epi8(0x0f);
+    let pop = |v: __m256i| {
+        _mm256_add_epi8(
+            _mm256_shuffle_epi8(lut, _mm256_and_si256(v, nib)),
+            _mm256_shuffle_epi8(lut, _mm256_and_si256(_mm256_srli_epi16::<4>(v), nib)),
+        )
+    };
+    let (va, vs) = (_mm256_set1_epi8(la as i8), _mm256_set1_epi8(ls as i8));
+    let cp = c.as_mut_ptr();
+    let mut i = 0;
+    while i < n {
+        // 32 lanes, or the last 16 (the upper half then unused)
+        let two = i + 32 <= n;
+        let load = |p: *const u8| {
+            if two {
+                _mm256_loadu_si256(p as *const __m256i)
+            } else {
+                _mm256_castsi128_si256(_mm_loadu_si128(p as *const __m128i))
+            }
+        };
+        let mut d = pop(_mm256_xor_si256(va, load(ra.as_ptr().add(i))));
+        if sub {
+            // the difference of two costs ≤ 8 in a signed byte
+            d = _mm256_sub_epi8(d, pop(_mm256_xor_si256(vs, load(rs.as_ptr().add(i)))));
+        }
+        let lo = cp.add(i) as *mut __m256i;
+        _mm256_storeu_si256(
+            lo,
+            _mm256_add_epi16(
+                _mm256_loadu_si256(lo),
+                _mm256_cvtepi8_epi16(_mm256_castsi256_si128(d)),
+            ),
+        );
+        if two {
+            let hi = cp.add(i + 16) as *mut __m256i;
+            _mm256_storeu_si256(
+                hi,
+                _mm256_add_epi16(
+                    _mm256_loadu_si256(hi),
+                    _mm256_cvtepi8_epi16(_mm256_extracti128_si256::<1>(d)),
+                ),
+            );
+        }
+        i += if two { 32 } else { 16 };
+    }
+}
+
+/// The winner-takes-all settings.
+struct Wta {
+    nd: usize,
+    np16: usize,
+    min_disp: i32,
+    uniqueness_pct: u32,
+    /// The left-right check's tolerance, at most `nd`.
+    lr: Option<usize>,
+    subpixel: bool,
+}
+
+/// Above every window sum (they stay below `0x8000`, so signed comparisons work):
+/// the padding lanes and "none".
+const NONE: u16 = 0x7fff;
+
+/// A band's buffers for [`wta_row`], reused across its rows.
+struct Scratch {
+    /// The window sums of the last `2m + 1` pixels (`m` the left-right tolerance).
+    acc: Vec<u16>,
+    /// Per right pixel's chain through the disparities: see [`wta_row`].
+    chain: Vec<u16>,
+    /// Per left pixel: its winner (`u16::MAX` when rejected), and the lowest window
+    /// sum on its diagonal within the tolerance.
+    ks: Vec<u16>,
+    near: Vec<u16>,
+    /// Per left pixel: the best and second-best sums, and the sums at `k ± 1`.
+    best: Vec<u16>,
+    second: Vec<u16>,
+    lo: Vec<u16>,
+    hi: Vec<u16>,
+    /// Per right pixel: its lowest window sum over the disparities.
+    rmin: Vec<u16>,
+}
+
+impl Scratch {
+    fn new(w: usize, p: &Wta) -> Self {
+        let ring = p.lr.map_or(1, |m| 2 * m + 1);
+        Scratch {
+            acc: vec![0; ring * p.np16],
+            chain: vec![NONE; p.np16],
+            ks: vec![u16::MAX; w],
+            near: vec![NONE; w],
+            best: vec![0; w],
+            second: vec![0; w],
+            lo: vec![0; w],
+            hi: vec![0; w],
+            rmin: vec![NONE; w],
+        }
+    }
+}
+
+lanes_fn! {
+    /// Disparities and confidences of one row from the column sums `col[x·cs + k]`:
+    /// the horizontal window sums, the left winner with uniqueness and subpixel, and
+    /// the left-right check, all in one pass over the pixels.
+    ///
+    /// The check needs each right pixel's lowest sum over the disparities,
+    /// `min_k S(x_r + min_disp + k, k)`: a diagonal across the pixels. A vector
+    /// `chain` of `nd` lanes carries it: after pixel `x`, lane `k` holds the lowest
+    /// sum so far of right pixel `x − min_disp − k`; moving to `x + 1` shifts the
+    /// lanes up by one and takes the minimum with the new sums, and the lane `nd − 1`
+    /// is then complete. A left pixel passes when some disparity within the tolerance
+    /// on its own diagonal reaches that minimum: the right picture's winner is then
+    /// within the tolerance (ties count as agreement).
+    fn wta_row<L>(
+        col: &[u16], cs: usize, w: usize, r: usize, p: &Wta, sc: &mut Scratch,
+        disp: &mut [f32], conf: &mut [f32],
+    ) {
+        let (nd, np) = (p.nd, p.np16);
+        let chunks = np / LANES;
+        let last = (chunks - 1) * LANES;
+        let pad = L::iota(last as u16).lt(L::splat(nd as u16)).eq(L::splat(0)).and(L::splat(NONE));
+        let check = p.lr.is_some();
+        let m = p.lr.unwrap_or(0);
+        let ring = 2 * m + 1;
         let at = |x: i64| x.clamp(0, w as i64 - 1) as usize;
-        let first = &mut sums[..ss];
-        first.fill(0);
-        for dx in -(r as i64)..=r as i64 {
-            let c = &col[at(dx) * cs..][..ss];
-            for (s, &v) in first.iter_mut().zip(c) {
-                *s = s.wrapping_add(v);
+        disp.fill(f32::INFINITY);
+        conf.fill(0.0);
+        sc.ks.fill(u16::MAX);
+        sc.near.fill(NONE);
+        sc.rmin.fill(NONE);
+        sc.chain.fill(NONE);
+        {
+            let a = &mut sc.acc[..np];
+            a.fill(0);
+            for dx in -(r as i64)..=r as i64 {
+                let c = at(dx) * cs;
+                for o in (0..chunks).map(|c| c * LANES) {
+                    L::load(a, o).add(L::load(col, c + o)).store(a, o);
+                }
             }
         }
-        for x in 1..w {
-            let (done, rest) = sums.split_at_mut(x * ss);
-            let prev = &done[(x - 1) * ss..];
-            let out = &mut rest[..ss];
-            let add = &col[at(x as i64 + r as i64) * cs..][..ss];
-            let sub = &col[at(x as i64 - 1 - r as i64) * cs..][..ss];
-            for i in 0..ss {
-                out[i] = prev[i].wrapping_add(add[i]).wrapping_sub(sub[i]);
+        let three = L::splat(3);
+        let mut cur = 0;
+        for x in 0..w {
+            if x > 0 {
+                let prev = cur;
+                cur = if cur + np == ring * np { 0 } else { cur + np };
+                let ca = &col[at(x as i64 + r as i64) * cs..][..np];
+                let cb = &col[at(x as i64 - r as i64 - 1) * cs..][..np];
+                if cur == prev {
+                    let a = &mut sc.acc[cur..cur + np];
+                    for o in (0..chunks).map(|c| c * LANES) {
+                        // add − sub in full first: the window sum minus a column may wrap
+                        L::load(a, o).add(L::load(ca, o).sub(L::load(cb, o))).store(a, o);
+                    }
+                } else {
+                    let (lo, hi) = sc.acc.split_at_mut(cur.max(prev));
+                    let (src, dst) = if cur > prev {
+                        (&lo[prev..prev + np], &mut hi[..np])
+                    } else {
+                        (&hi[..np], &mut lo[cur..cur + np])
+                    };
+                    for o in (0..chunks).map(|c| c * LANES) {
+                        L::load(src, o).add(L::load(ca, o).sub(L::load(cb, o))).store(dst, o);
+                    }
+                }
             }
+            let sx = &sc.acc[cur..cur + np];
+            let chain = &mut sc.chain[..np];
+            let mut m1 = L::splat(NONE);
+            let mut m2 = L::splat(NONE);
+            let mut c1 = L::splat(0);
+            let mut before = L::splat(NONE);
+            for o in (0..chunks).map(|c| c * LANES) {
+                let mut v = L::load(sx, o);
+                if o == last {
+                    v = v.or(pad);
+                }
+                let lt = v.lts(m1);
+                c1 = c1.select(lt, L::splat(o as u16));
+                m2 = m2.min(v.max(m1));
+                m1 = m1.min(v);
+                if check {
+                    let old = L::load(chain, o);
+                    old.shift_up(before).min(v).store(chain, o);
+                    before = old;
+                }
+            }
+            let best = m1.hmin();
+            let k = L::splat(u16::MAX)
+                .select(m1.eq(L::splat(best)), c1.add(L::iota(0)))
+                .hmin() as usize;
+            let k = k.min(nd - 1);
+            let near = c1
+                .add(L::iota(1u16.wrapping_sub(k as u16)))
+                .lt(three);
+            let second = m1.select(near, m2).hmin();
+            if check {
+                let xr = x as i64 - p.min_disp as i64 - (nd as i64 - 1);
+                if xr >= 0 && xr < w as i64 {
+                    sc.rmin[xr as usize] = sc.chain[nd - 1];
+                }
+            }
+            sc.ks[x] = k as u16;
+            sc.best[x] = best;
+            sc.second[x] = second;
+            sc.lo[x] = if k > 0 { sx[k - 1] } else { 0 };
+            sc.hi[x] = if k + 1 < nd { sx[k + 1] } else { 0 };
+            if check && x >= m {
+                near_min(sc, x - m, x, cur / np, m, np, ring, nd);
+            }
+        }
+        if check {
+            for q in w.saturating_sub(m)..w {
+                near_min(sc, q, w - 1, cur / np, m, np, ring, nd);
+            }
+            // The right pixels whose chains end before lane nd − 1.
+            for k in 0..nd - 1 {
+                let xr = w as i64 - 1 - p.min_disp as i64 - k as i64;
+                if xr >= 0 && xr < w as i64 {
+                    sc.rmin[xr as usize] = sc.chain[k];
+                }
+            }
+        }
+        for x in 0..w {
+            let (k, best, second) = (sc.ks[x] as usize, sc.best[x], sc.second[x]);
+            if p.uniqueness_pct > 0
+                && second < NONE
+                && (second as u32) * (100 - p.uniqueness_pct) < (best as u32) * 100
+            {
+                continue;
+            }
+            if check {
+                let xr = x as i64 - p.min_disp as i64 - k as i64;
+                // A match outside the right picture: the right camera does not see
+                // the point, so nothing confirms the value.
+                if xr < 0 || xr >= w as i64 || sc.near[x] > sc.rmin[xr as usize] {
+                    continue;
+                }
+            }
+            let mut d = k as f32;
+            if p.subpixel && k > 0 && k + 1 < nd {
+                let (c0, c1, c2) = (sc.lo[x] as i32, best as i32, sc.hi[x] as i32);
+                let den = c0 + c2 - 2 * c1;
+                if den > 0 {
+                    d += (c0 - c2) as f32 / (2 * den) as f32;
+                }
+            }
+            disp[x] = d + p.min_disp as f32;
+            conf[x] = if second >= NONE {
+                1.0
+            } else if second == 0 {
+                0.0
+            } else {
+                (1.0 - best as f32 / second as f32).clamp(0.0, 1.0)
+            };
         }
     }
+}
+
+/// The lowest window sum on pixel `q`'s diagonal `S(q + j, k_q + j)`, `|j| ≤ m`, from
+/// the ring of the sums of the pixels up to `last`, whose sums are in slot `slot`.
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+fn near_min(
+    sc: &mut Scratch,
+    q: usize,
+    last: usize,
+    slot: usize,
+    m: usize,
+    np: usize,
+    ring: usize,
+    nd: usize,
+) {
+    let k = sc.ks[q];
+    if k == u16::MAX {
+        return;
+    }
+    let k = k as i64;
+    let mut v = NONE;
+    for j in -(m as i64)..=m as i64 {
+        let (x, d) = (q as i64 + j, k + j);
+        if x < 0 || x > last as i64 || d < 0 || d >= nd as i64 {
+            continue;
+        }
+        // last − x ≤ 2m < ring
+        let mut s = slot as i64 - (last as i64 - x);
+        if s < 0 {
+            s += ring as i64;
+        }
+        v = v.min(sc.acc[s as usize * np + d as usize]);
+    }
+    sc.near[q] = v;
 }

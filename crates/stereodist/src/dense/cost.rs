@@ -113,7 +113,6 @@ simd_fn! {
 /// Everything needed to produce cost rows of one pair for one disparity range.
 pub(crate) struct CostSource {
     pub(crate) w: usize,
-    pub(crate) h: usize,
     pub(crate) min_disp: i32,
     pub(crate) nd: usize,
     /// `nd` rounded up to whole byte chunks (32): the stride of a pixel in cost rows
@@ -189,7 +188,6 @@ impl CostSource {
         };
         CostSource {
             w,
-            h,
             min_disp,
             nd,
             np: nd.div_ceil(BYTES) * BYTES,

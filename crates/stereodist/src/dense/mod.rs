@@ -88,6 +88,7 @@ impl std::str::FromStr for DenseMethod {
 pub enum DenseCost {
     /// Hamming distance of 9×7 census transforms (0 to 62): unaffected by any
     /// monotonic brightness change between the cameras, which real pairs always have.
+    /// BM uses census bytes of 8 neighbours instead (0 to 8), summed over its window.
     #[default]
     Census,
     /// Birchfield–Tomasi sampling-insensitive absolute difference of grey levels,
@@ -280,10 +281,10 @@ impl DenseOptions {
         let per_px = 2
             + 8
             + 12
-            + if self.method == DenseMethod::Bm {
-                costs_px
-            } else {
-                0
+            + match (self.method, self.cost) {
+                (DenseMethod::Bm, DenseCost::Census) => 2,
+                (DenseMethod::Bm, _) => costs_px,
+                _ => 0,
             };
         let fixed = w * h * per_px;
         let row = w * np16 * 2
@@ -298,8 +299,8 @@ impl DenseOptions {
                 6 * (w + 2) * (np + 2) + 2 * w * np + row + sgm::WARMUP_ROWS as u64 * w * costs_px
             }
             DenseMethod::Bm => {
-                // Per band: the window's cost rows, column and window sums.
-                let band = (self.block as u64 + 1) * w * np + w * np * 2 + row;
+                // Per band: the column sums, two cost rows and the row's scratch.
+                let band = w * np16 * 2 + 2 * w * np + 24 * w;
                 band * rayon::current_num_threads() as u64 * 2
             }
         };
@@ -564,18 +565,7 @@ impl DenseMatcher {
                 plan.strip_rows,
                 progress,
             ),
-            DenseMethod::Bm => {
-                let costs = cost::CostSource::new(
-                    opts.cost,
-                    &l8,
-                    &r8,
-                    w,
-                    h,
-                    opts.min_disp,
-                    opts.num_disparities(),
-                );
-                bm::run(&costs, opts, progress)
-            }
+            DenseMethod::Bm => bm::run(opts.cost, &l8, &r8, w, h, opts, progress),
         };
         post::finish(&mut raw, &l8, opts);
         Ok(raw)

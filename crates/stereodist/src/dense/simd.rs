@@ -96,6 +96,14 @@ pub(crate) trait Lanes: Copy {
     /// `base, base + 1, …, base + 15` (wrapping).
     fn iota(base: u16) -> Self;
     fn hmin(self) -> u16;
+    fn max(self, b: Self) -> Self;
+    /// Wrapping.
+    fn sub(self, b: Self) -> Self;
+    /// All ones where `self < b` as `i16`: one instruction where [`Lanes::lt`] takes
+    /// three, for values known to stay below `0x8000`.
+    fn lts(self, b: Self) -> Self;
+    /// `[before[15], self[0], …, self[14]]`.
+    fn shift_up(self, before: Self) -> Self;
 }
 
 /// Thirty-two `u8` lanes, the byte companion of a [`Lanes`] type `W`.
@@ -294,6 +302,25 @@ impl Lanes for V {
         }
         m
     }
+    #[inline(always)]
+    fn max(self, b: V) -> V {
+        self.zip(b, |x, y| x.max(y))
+    }
+    #[inline(always)]
+    fn sub(self, b: V) -> V {
+        self.zip(b, |x, y| x.wrapping_sub(y))
+    }
+    #[inline(always)]
+    fn lts(self, b: V) -> V {
+        self.zip(b, |x, y| if (x as i16) < (y as i16) { u16::MAX } else { 0 })
+    }
+    #[inline(always)]
+    fn shift_up(self, before: V) -> V {
+        let mut r = [0u16; LANES];
+        r[0] = before.0[LANES - 1];
+        r[1..].copy_from_slice(&self.0[..LANES - 1]);
+        V(r)
+    }
 }
 
 #[cfg(target_arch = "x86_64")]
@@ -472,6 +499,26 @@ mod avx2 {
                     _mm256_extracti128_si256::<1>(self.0),
                 );
                 _mm_extract_epi16::<0>(_mm_minpos_epu16(m)) as u16
+            }
+        }
+        #[inline(always)]
+        fn max(self, b: A) -> A {
+            unsafe { A(_mm256_max_epu16(self.0, b.0)) }
+        }
+        #[inline(always)]
+        fn sub(self, b: A) -> A {
+            unsafe { A(_mm256_sub_epi16(self.0, b.0)) }
+        }
+        #[inline(always)]
+        fn lts(self, b: A) -> A {
+            unsafe { A(_mm256_cmpgt_epi16(b.0, self.0)) }
+        }
+        #[inline(always)]
+        fn shift_up(self, before: A) -> A {
+            unsafe {
+                // [before.hi, self.lo], then per 128-bit half (self : t) >> 14 bytes.
+                let t = _mm256_permute2x128_si256::<0x03>(self.0, before.0);
+                A(_mm256_alignr_epi8::<14>(self.0, t))
             }
         }
     }
