@@ -134,8 +134,9 @@ pub(crate) fn run(
         lr: opts.lr_max_diff.map(|m| (m as usize).min(nd)),
         subpixel: opts.subpixel,
     };
-    // A few bands per thread balance the load; each band re-reads 2r rows.
-    let bands = (rayon::current_num_threads() * 2).clamp(1, h.div_ceil(4 * r + 4).max(1));
+    // A few bands per thread balance the load (and survive a busy machine, where a
+    // thread may stall); each band re-reads 2r rows.
+    let bands = (rayon::current_num_threads() * 3).clamp(1, h.div_ceil(4 * r + 4).max(1));
     let band_h = h.div_ceil(bands);
     let done = std::sync::atomic::AtomicUsize::new(0);
     let mut data = vec![f32::INFINITY; w * h];
@@ -260,6 +261,7 @@ simd_fn! {
     ) {
         let w = l_add.len();
         let sub = !l_sub.is_empty();
+        let avx2 = super::simd::has_avx2();
         let mut span_a = vec![0u8; np];
         let mut span_s = vec![0u8; np];
         for (x, c) in col.chunks_exact_mut(np).enumerate() {
@@ -273,7 +275,7 @@ simd_fn! {
                 } else {
                     (0, &r_add[j0..j0 + np])
                 };
-                census_lanes(c, l_add[x], &r_add[j0..j0 + np], ls, rs, sub);
+                census_lanes(c, l_add[x], &r_add[j0..j0 + np], ls, rs, sub, avx2);
                 continue;
             }
             // Near the borders: the lanes inside the right picture into a span, the
@@ -291,7 +293,7 @@ simd_fn! {
             if sub {
                 span(l_sub[x], r_sub, &mut span_s);
             }
-            census_lanes(c, l_add[x], &span_a, l_sub.get(x).copied().unwrap_or(0), &span_s, sub);
+            census_lanes(c, l_add[x], &span_a, l_sub.get(x).copied().unwrap_or(0), &span_s, sub, avx2);
             if !sub {
                 for (k, v) in c[..nd].iter_mut().enumerate() {
                     if k < lo || k >= hi {
@@ -324,11 +326,12 @@ simd_fn! {
 }
 
 /// `c[i] += popcount(la ^ ra[i]) − popcount(ls ^ rs[i])` (the second term only when
-/// `sub`), for the `c.len()` lanes of one pixel (a multiple of 16).
+/// `sub`), for the `c.len()` lanes of one pixel (a multiple of 16); `avx2`: what
+/// [`super::simd::has_avx2`] said, asked once per row.
 #[inline(always)]
-fn census_lanes(c: &mut [u16], la: u8, ra: &[u8], ls: u8, rs: &[u8], sub: bool) {
+fn census_lanes(c: &mut [u16], la: u8, ra: &[u8], ls: u8, rs: &[u8], sub: bool, avx2: bool) {
     #[cfg(target_arch = "x86_64")]
-    if super::simd::has_avx2() {
+    if avx2 {
         // SAFETY: the CPU has AVX2; the slices hold c.len() elements (checked).
         unsafe { census_lanes_avx2(c, la, ra, ls, rs, sub) };
         return;

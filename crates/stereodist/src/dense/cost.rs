@@ -21,14 +21,18 @@ pub(crate) const MAX_COST: u8 = 62;
 pub(crate) const OUTSIDE_COST: u8 = 24;
 
 /// Grey levels rounded to bytes: the datasets are 8-bit and census compares only order.
+/// `round` (half away from zero) without its library call, which the SSE2 target
+/// cannot inline: for `v > 0` the whole part truncated and the fraction, both exact.
 pub(crate) fn to_u8(img: &GrayImage) -> Vec<u8> {
     img.as_slice()
-        .iter()
+        .par_iter()
+        .with_min_len(1 << 14)
         .map(|&v| {
-            if v.is_nan() {
-                0
+            if v > 0.0 {
+                let t = v.min(256.0) as i32;
+                (t + (v - t as f32 >= 0.5) as i32).min(255) as u8
             } else {
-                v.round().clamp(0.0, 255.0) as u8
+                0
             }
         })
         .collect()

@@ -4,6 +4,7 @@
 
 use super::simd::{lanes_fn, simd_fn, Lanes, LANES};
 use super::{DenseOptions, DisparityMap};
+use rayon::prelude::*;
 
 /// The winner-takes-all settings, copied out of [`DenseOptions`].
 pub(crate) struct WtaParams {
@@ -206,23 +207,30 @@ pub(crate) fn median3(map: &mut DisparityMap) {
         return;
     }
     let src = map.data.clone();
-    let mut lo = vec![0f32; w + 2];
-    let mut mid = vec![0f32; w + 2];
-    let mut hi = vec![0f32; w + 2];
-    let mut out = vec![0f32; w];
-    for y in 0..h {
-        let r = |dy: i64| {
-            let yy = (y as i64 + dy).clamp(0, h as i64 - 1) as usize;
-            &src[yy * w..(yy + 1) * w]
-        };
-        median_row(r(-1), r(0), r(1), &mut lo, &mut mid, &mut hi, &mut out);
-        let row = &mut map.data[y * w..(y + 1) * w];
-        for (d, &m) in row.iter_mut().zip(&out) {
-            if d.is_finite() && m.is_finite() {
-                *d = m;
+    // Rows are independent: bands of them in parallel, each with its own buffers.
+    let rows = h.div_ceil(4 * rayon::current_num_threads()).max(8);
+    map.data
+        .par_chunks_mut(rows * w)
+        .enumerate()
+        .for_each(|(b, band)| {
+            let mut lo = vec![0f32; w + 2];
+            let mut mid = vec![0f32; w + 2];
+            let mut hi = vec![0f32; w + 2];
+            let mut out = vec![0f32; w];
+            for (i, row) in band.chunks_mut(w).enumerate() {
+                let y = b * rows + i;
+                let r = |dy: i64| {
+                    let yy = (y as i64 + dy).clamp(0, h as i64 - 1) as usize;
+                    &src[yy * w..(yy + 1) * w]
+                };
+                median_row(r(-1), r(0), r(1), &mut lo, &mut mid, &mut hi, &mut out);
+                for (d, &m) in row.iter_mut().zip(&out) {
+                    if d.is_finite() && m.is_finite() {
+                        *d = m;
+                    }
+                }
             }
-        }
-    }
+        });
 }
 
 simd_fn! {
@@ -256,50 +264,58 @@ simd_fn! {
 
 /// Makes invalid every 4-connected region (neighbours within `range` px of each
 /// other) smaller than `min_size` pixels, as OpenCV's `filterSpeckles`.
+///
+/// Union–find in one scan (each valid pixel joined to its left and upper neighbours
+/// when they are within range), then the sizes of the roots: the same regions as a
+/// flood fill, but sequential in memory and without a division per pixel.
 pub(crate) fn filter_speckles(map: &mut DisparityMap, min_size: usize, range: f32) {
     let (w, h) = (map.width, map.height);
     let data = &mut map.data;
-    let mut label = vec![0u32; w * h];
-    let mut stack: Vec<u32> = Vec::new();
-    let mut members: Vec<u32> = Vec::new();
-    let mut next = 0u32;
-    for start in 0..w * h {
-        if label[start] != 0 || !data[start].is_finite() {
-            continue;
+    let n = w * h;
+    let mut parent: Vec<u32> = (0..n as u32).collect();
+    fn find(parent: &mut [u32], mut i: u32) -> u32 {
+        while parent[i as usize] != i {
+            let p = parent[i as usize];
+            parent[i as usize] = parent[p as usize];
+            i = p;
         }
-        next += 1;
-        label[start] = next;
-        stack.push(start as u32);
-        members.clear();
-        while let Some(i) = stack.pop() {
-            let i = i as usize;
-            members.push(i as u32);
+        i
+    }
+    let union = |parent: &mut [u32], a: u32, b: u32| {
+        let (ra, rb) = (find(parent, a), find(parent, b));
+        if ra != rb {
+            // the smaller index as the root keeps the trees shallow in a row scan
+            let (lo, hi) = if ra < rb { (ra, rb) } else { (rb, ra) };
+            parent[hi as usize] = lo;
+        }
+    };
+    for y in 0..h {
+        for x in 0..w {
+            let i = y * w + x;
             let d = data[i];
-            let (x, y) = (i % w, i / w);
-            let mut visit = |j: usize| {
-                if label[j] == 0 && data[j].is_finite() && (data[j] - d).abs() <= range {
-                    label[j] = next;
-                    stack.push(j as u32);
-                }
-            };
-            if x > 0 {
-                visit(i - 1);
+            if !d.is_finite() {
+                continue;
             }
-            if x + 1 < w {
-                visit(i + 1);
+            if x > 0 && data[i - 1].is_finite() && (data[i - 1] - d).abs() <= range {
+                union(&mut parent, i as u32, (i - 1) as u32);
             }
-            if y > 0 {
-                visit(i - w);
-            }
-            if y + 1 < h {
-                visit(i + w);
+            if y > 0 && data[i - w].is_finite() && (data[i - w] - d).abs() <= range {
+                union(&mut parent, i as u32, (i - w) as u32);
             }
         }
-        if members.len() < min_size {
-            for &i in &members {
-                data[i as usize] = f32::INFINITY;
-                map.confidence[i as usize] = 0.0;
-            }
+    }
+    let mut size = vec![0u32; n];
+    for i in 0..n {
+        if data[i].is_finite() {
+            let r = find(&mut parent, i as u32);
+            parent[i] = r;
+            size[r as usize] += 1;
+        }
+    }
+    for i in 0..n {
+        if data[i].is_finite() && (size[parent[i] as usize] as usize) < min_size {
+            data[i] = f32::INFINITY;
+            map.confidence[i] = 0.0;
         }
     }
 }
@@ -589,6 +605,86 @@ mod tests {
                 v.sort_by(f32::total_cmp);
                 assert_eq!(map.get(x, y), v[4], "({x}, {y})");
             }
+        }
+    }
+
+    /// The flood fill that [`filter_speckles`] replaced: the reference of its test.
+    /// Makes invalid every 4-connected region (neighbours within `range` px of each
+    /// other) smaller than `min_size` pixels, as OpenCV's `filterSpeckles`.
+    fn filter_speckles_flood(map: &mut DisparityMap, min_size: usize, range: f32) {
+        let (w, h) = (map.width, map.height);
+        let data = &mut map.data;
+        let mut label = vec![0u32; w * h];
+        let mut stack: Vec<u32> = Vec::new();
+        let mut members: Vec<u32> = Vec::new();
+        let mut next = 0u32;
+        for start in 0..w * h {
+            if label[start] != 0 || !data[start].is_finite() {
+                continue;
+            }
+            next += 1;
+            label[start] = next;
+            stack.push(start as u32);
+            members.clear();
+            while let Some(i) = stack.pop() {
+                let i = i as usize;
+                members.push(i as u32);
+                let d = data[i];
+                let (x, y) = (i % w, i / w);
+                let mut visit = |j: usize| {
+                    if label[j] == 0 && data[j].is_finite() && (data[j] - d).abs() <= range {
+                        label[j] = next;
+                        stack.push(j as u32);
+                    }
+                };
+                if x > 0 {
+                    visit(i - 1);
+                }
+                if x + 1 < w {
+                    visit(i + 1);
+                }
+                if y > 0 {
+                    visit(i - w);
+                }
+                if y + 1 < h {
+                    visit(i + w);
+                }
+            }
+            if members.len() < min_size {
+                for &i in &members {
+                    data[i as usize] = f32::INFINITY;
+                    map.confidence[i as usize] = 0.0;
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn speckles_as_the_flood_fill() {
+        // Random maps of few levels (many regions of every size, holes between them).
+        let mut seed = 11u32;
+        let mut rnd = || {
+            seed = seed.wrapping_mul(1103515245).wrapping_add(12345);
+            (seed >> 16) as usize
+        };
+        for (w, h, levels, min_size) in [(37, 23, 4, 5), (64, 48, 7, 20), (13, 90, 3, 40)] {
+            let data: Vec<f32> = (0..w * h)
+                .map(|_| match rnd() % (levels + 1) {
+                    0 => f32::INFINITY,
+                    v => v as f32 * 1.5,
+                })
+                .collect();
+            let map = DisparityMap {
+                width: w,
+                height: h,
+                data,
+                confidence: vec![1.0; w * h],
+            };
+            let (mut a, mut b) = (map.clone(), map);
+            filter_speckles(&mut a, min_size, 2.0);
+            filter_speckles_flood(&mut b, min_size, 2.0);
+            assert_eq!(a, b, "{w}x{h}, {levels} levels, min {min_size}");
+            assert!(a.valid_count() > 0 && a.valid_count() < b.width * b.height);
         }
     }
 
