@@ -267,11 +267,14 @@ simd_fn! {
 ///
 /// Union–find in one scan (each valid pixel joined to its left and upper neighbours
 /// when they are within range), then the sizes of the roots: the same regions as a
-/// flood fill, but sequential in memory and without a division per pixel.
+/// flood fill, but sequential in memory, without a division per pixel, and the left
+/// neighbour's root already at hand.
 pub(crate) fn filter_speckles(map: &mut DisparityMap, min_size: usize, range: f32) {
     let (w, h) = (map.width, map.height);
     let data = &mut map.data;
     let n = w * h;
+    // Every link points to a smaller index (a root is its tree's first pixel), so
+    // one pass in index order flattens the trees at the end.
     let mut parent: Vec<u32> = (0..n as u32).collect();
     fn find(parent: &mut [u32], mut i: u32) -> u32 {
         while parent[i as usize] != i {
@@ -281,35 +284,38 @@ pub(crate) fn filter_speckles(map: &mut DisparityMap, min_size: usize, range: f3
         }
         i
     }
-    let union = |parent: &mut [u32], a: u32, b: u32| {
-        let (ra, rb) = (find(parent, a), find(parent, b));
-        if ra != rb {
-            // the smaller index as the root keeps the trees shallow in a row scan
-            let (lo, hi) = if ra < rb { (ra, rb) } else { (rb, ra) };
-            parent[hi as usize] = lo;
-        }
-    };
     for y in 0..h {
+        // the root of the previous pixel, when it is valid
+        let mut left: Option<u32> = None;
         for x in 0..w {
             let i = y * w + x;
             let d = data[i];
             if !d.is_finite() {
+                left = None;
                 continue;
             }
-            if x > 0 && data[i - 1].is_finite() && (data[i - 1] - d).abs() <= range {
-                union(&mut parent, i as u32, (i - 1) as u32);
+            let mut root = i as u32;
+            if let Some(r) = left.filter(|_| (data[i - 1] - d).abs() <= range) {
+                root = r;
+                parent[i] = r;
             }
             if y > 0 && data[i - w].is_finite() && (data[i - w] - d).abs() <= range {
-                union(&mut parent, i as u32, (i - w) as u32);
+                let up = find(&mut parent, (i - w) as u32);
+                if up < root {
+                    parent[root as usize] = up;
+                    root = up;
+                } else if up > root {
+                    parent[up as usize] = root;
+                }
             }
+            left = Some(root);
         }
     }
     let mut size = vec![0u32; n];
     for i in 0..n {
+        parent[i] = parent[parent[i] as usize];
         if data[i].is_finite() {
-            let r = find(&mut parent, i as u32);
-            parent[i] = r;
-            size[r as usize] += 1;
+            size[parent[i] as usize] += 1;
         }
     }
     for i in 0..n {
