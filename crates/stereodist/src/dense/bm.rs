@@ -651,3 +651,173 @@ fn near_min(
     }
     sc.near[q] = v;
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Window sums, winner, uniqueness, subpixel and left-right check computed the
+    /// plain way, from the definition, for `run` to match exactly.
+    fn reference(l: &[u8], r: &[u8], w: usize, h: usize, o: &DenseOptions) -> Vec<(f32, f32)> {
+        let (lc, rc) = (census8(l, w, h, w, false), census8(r, w, h, w, false));
+        let nd = o.num_disparities();
+        let rad = (o.block / 2) as i64;
+        let at = |v: i64, n: usize| v.clamp(0, n as i64 - 1) as usize;
+        let cost = |x: usize, y: usize, k: usize| {
+            let xr = x as i64 - o.min_disp as i64 - k as i64;
+            if xr < 0 || xr >= w as i64 {
+                OUTSIDE_C as u32
+            } else {
+                (lc[y * w + x] ^ rc[y * w + xr as usize]).count_ones()
+            }
+        };
+        let s = |x: usize, y: usize, k: usize| {
+            let mut t = 0;
+            for dy in -rad..=rad {
+                for dx in -rad..=rad {
+                    t += cost(at(x as i64 + dx, w), at(y as i64 + dy, h), k);
+                }
+            }
+            t
+        };
+        let mut out = Vec::new();
+        for y in 0..h {
+            let sums: Vec<Vec<u32>> = (0..w)
+                .map(|x| (0..nd).map(|k| s(x, y, k)).collect())
+                .collect();
+            for x in 0..w {
+                let v = &sums[x];
+                let best = *v.iter().min().unwrap();
+                let k = v.iter().position(|&c| c == best).unwrap();
+                let second = (0..nd)
+                    .filter(|&j| j + 1 < k || j > k + 1)
+                    .map(|j| v[j])
+                    .min();
+                if let Some(s2) = second {
+                    if o.uniqueness_pct > 0 && s2 * (100 - o.uniqueness_pct) < best * 100 {
+                        out.push((f32::INFINITY, 0.0));
+                        continue;
+                    }
+                }
+                if let Some(m) = o.lr_max_diff {
+                    let m = m as i64;
+                    let xr = x as i64 - o.min_disp as i64 - k as i64;
+                    let near = (-m..=m)
+                        .filter_map(|j| {
+                            let (xx, kk) = (x as i64 + j, k as i64 + j);
+                            (xx >= 0 && xx < w as i64 && kk >= 0 && kk < nd as i64)
+                                .then(|| sums[xx as usize][kk as usize])
+                        })
+                        .min()
+                        .unwrap();
+                    let rmin = (0..nd)
+                        .filter_map(|kk| {
+                            let xx = xr + o.min_disp as i64 + kk as i64;
+                            (xx >= 0 && xx < w as i64).then(|| sums[xx as usize][kk])
+                        })
+                        .min();
+                    if xr < 0 || xr >= w as i64 || rmin.is_none_or(|r| near > r) {
+                        out.push((f32::INFINITY, 0.0));
+                        continue;
+                    }
+                }
+                let mut d = k as f32;
+                if o.subpixel && k > 0 && k + 1 < nd {
+                    let (c0, c1, c2) = (v[k - 1] as i32, v[k] as i32, v[k + 1] as i32);
+                    let den = c0 + c2 - 2 * c1;
+                    if den > 0 {
+                        d += (c0 - c2) as f32 / (2 * den) as f32;
+                    }
+                }
+                let conf = match second {
+                    None => 1.0,
+                    Some(0) => 0.0,
+                    Some(s2) => (1.0 - best as f32 / s2 as f32).clamp(0.0, 1.0),
+                };
+                out.push((d + o.min_disp as f32, conf));
+            }
+        }
+        out
+    }
+
+    #[test]
+    fn matches_the_plain_computation() {
+        let mut seed = 5u32;
+        let mut rnd = || {
+            seed = seed.wrapping_mul(1103515245).wrapping_add(12345);
+            (seed >> 16) as u8
+        };
+        // Blocky noise, the right picture shifted by 4 px with a little noise of its own.
+        for (w, h, min_disp, max_disp, block, lr, uniq) in [
+            (40, 19, 0, 11, 5, Some(1), 0),
+            (37, 14, -3, 14, 3, Some(0), 15),
+            (52, 11, 2, 33, 7, Some(2), 0),
+            (29, 9, 0, 5, 9, None, 10),
+        ] {
+            let base: Vec<u8> = (0..(w + 8) * h).map(|_| rnd()).collect();
+            let pix = |x: usize, y: usize| base[y * (w + 8) + x / 2 * 2 % (w + 8)];
+            let l: Vec<u8> = (0..w * h).map(|i| pix(i % w + 4, i / w)).collect();
+            let r: Vec<u8> = (0..w * h)
+                .map(|i| pix(i % w + 8, i / w).saturating_add(rnd() % 6))
+                .collect();
+            let o = DenseOptions {
+                method: super::super::DenseMethod::Bm,
+                min_disp,
+                max_disp,
+                block,
+                lr_max_diff: lr,
+                uniqueness_pct: uniq,
+                ..DenseOptions::new(super::super::DenseMethod::Bm)
+            };
+            let map = run(DenseCost::Census, &l, &r, w, h, &o, &|_| {});
+            let want = reference(&l, &r, w, h, &o);
+            let got: Vec<(f32, f32)> = map
+                .data
+                .iter()
+                .copied()
+                .zip(map.confidence.iter().copied())
+                .collect();
+            let valid = got.iter().filter(|p| p.0.is_finite()).count();
+            assert!(valid > w * h / 4, "{w}x{h}: only {valid} valid");
+            for (i, (g, e)) in got.iter().zip(&want).enumerate() {
+                assert_eq!(
+                    g,
+                    e,
+                    "{w}x{h} {min_disp}..={max_disp}: pixel ({}, {})",
+                    i % w,
+                    i / w
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn birchfield_tomasi_and_a_large_block() {
+        // Noise of 2 px features shifted by 6 px; block 25 needs the halved costs.
+        let (w, h) = (90, 40);
+        let mut seed = 9u32;
+        let base: Vec<u8> = (0..(w + 12) * h)
+            .map(|_| {
+                seed = seed.wrapping_mul(1103515245).wrapping_add(12345);
+                (seed >> 16) as u8
+            })
+            .collect();
+        let pix = |x: usize, y: usize| base[y * (w + 12) + x / 2 * 2];
+        let l: Vec<u8> = (0..w * h).map(|i| pix(i % w + 6, i / w)).collect();
+        let r: Vec<u8> = (0..w * h).map(|i| pix(i % w + 12, i / w)).collect();
+        for block in [5, 25] {
+            let o = DenseOptions {
+                max_disp: 15,
+                block,
+                subpixel: false,
+                ..DenseOptions::new(super::super::DenseMethod::Bm)
+            };
+            let map = run(DenseCost::BirchfieldTomasi, &l, &r, w, h, &o, &|_| {});
+            let inner = (0..w * h).filter(|&i| i % w >= 20 && i % w + 2 < w);
+            let (n, good) = inner.fold((0, 0), |(n, g), i| {
+                (n + 1, g + (map.data[i] == 6.0) as usize)
+            });
+            assert!(good * 100 > 95 * n, "block {block}: {good} of {n} at 6 px");
+        }
+    }
+}
