@@ -315,40 +315,43 @@ pub fn match_point(
     if let Some(w) = opts.window {
         check_window(w)?;
         let mut m = match_window(left, right, x, y, w / 2, opts);
-        if m.status == Status::Ok {
-            widen_for_rival(left, right, x, y, &mut m);
+        if m.found.status == Status::Ok {
+            m.widen_for_rival(left, right, x, y);
         }
-        return Ok(m);
+        return Ok(m.found);
     }
     // A window is taken when its match is ok and the next size up agrees with it
     // (the last size: the one below). A false match that slips through every check
     // at one size seldom lands on the same disparity at another.
     // The sizes are matched in order and only as far as needed: the first confirmed
     // one ends the search.
-    let agree = |a: &PointMatch, b: &PointMatch| match (a.disparity_px, b.disparity_px) {
-        (Some(da), Some(db)) => {
-            b.status != Status::Border && (da - db).abs() <= limits::SCALE_AGREEMENT_PX
-        }
-        _ => false,
-    };
-    let mut results: Vec<PointMatch> = Vec::with_capacity(WINDOW_LADDER.len());
+    let agree =
+        |a: &WindowMatch, b: &WindowMatch| match (a.found.disparity_px, b.found.disparity_px) {
+            (Some(da), Some(db)) => {
+                b.found.status != Status::Border && (da - db).abs() <= limits::SCALE_AGREEMENT_PX
+            }
+            _ => false,
+        };
+    let mut results: Vec<WindowMatch> = Vec::with_capacity(WINDOW_LADDER.len());
     let mut i = 0;
     let usable = loop {
         while results.len() < i + 2
             && results.len() < WINDOW_LADDER.len()
-            && results.last().is_none_or(|m| m.status != Status::Border)
+            && results
+                .last()
+                .is_none_or(|m| m.found.status != Status::Border)
         {
             let w = WINDOW_LADDER[results.len()];
             results.push(match_window(left, right, x, y, w / 2, opts));
         }
         let usable = results
             .iter()
-            .take_while(|m| m.status != Status::Border)
+            .take_while(|m| m.found.status != Status::Border)
             .count();
         if i >= usable {
             break usable;
         }
-        if results[i].status == Status::Ok {
+        if results[i].found.status == Status::Ok {
             let partner = if i + 1 < usable {
                 i + 1
             } else {
@@ -356,8 +359,8 @@ pub fn match_point(
             };
             if partner < usable && agree(&results[i], &results[partner]) {
                 let mut m = results.swap_remove(i);
-                widen_for_rival(left, right, x, y, &mut m);
-                return Ok(m);
+                m.widen_for_rival(left, right, x, y);
+                return Ok(m.found);
             }
         }
         i += 1;
@@ -366,6 +369,7 @@ pub fn match_point(
     let mut best = results
         .iter()
         .take(usable.max(1))
+        .map(|m| &m.found)
         .max_by(|a, b| a.confidence.total_cmp(&b.confidence))
         .cloned()
         .unwrap_or_else(|| PointMatch::border(WINDOW_LADDER[0]));
@@ -378,7 +382,7 @@ pub fn match_point(
     // where some window found too little to match on, or a repeated pattern.
     let plain = results[..usable.max(1).min(results.len())]
         .iter()
-        .any(|m| m.status == Status::LowTexture);
+        .any(|m| m.found.status == Status::LowTexture);
     if best.status == Status::Ambiguous || plain {
         if let Some(m) = crate::matching::support::match_on_surface(left, right, x, y, opts) {
             if m.status == Status::Ok {
@@ -389,26 +393,45 @@ pub fn match_point(
     Ok(best)
 }
 
-/// Widens the sigma of an `ok` window match where the intensity fit has another
-/// minimum nearly as good within a pixel or two: on fine or aliased texture the
-/// residual has ripples a pixel apart, the fit settles in one of them, and its own
-/// sigma, the curvature of that one ripple, knows nothing of the other. The truth lies
-/// in either about as often, so the sigma takes in the distance between them.
-fn widen_for_rival(left: &GrayImage, right: &GrayImage, x: usize, y: usize, m: &mut PointMatch) {
-    let (Some(d), Some(sigma)) = (m.disparity_px, m.disparity_sigma_px) else {
-        return;
-    };
-    let h = m.window / 2;
-    let yr = (y as f64 + m.vertical_offset_px) as usize;
-    let weights = support_weights(left, x, y, h);
-    if let Some(spread) = rival_spread(left, right, x, y, yr, h, d, &weights) {
-        m.disparity_sigma_px = Some(sigma.hypot(limits::RIVAL_SHARE * spread));
+/// One window size's match, with what its sigma may still need: the support weights
+/// and the intensity fit it was found with.
+struct WindowMatch {
+    found: PointMatch,
+    weights: Vec<f32>,
+    fit: Option<ShiftFit>,
+}
+
+impl WindowMatch {
+    fn border(window: usize) -> Self {
+        WindowMatch {
+            found: PointMatch::border(window),
+            weights: Vec::new(),
+            fit: None,
+        }
+    }
+
+    /// Widens the sigma of an `ok` window match where the intensity fit has another
+    /// minimum nearly as good within a pixel or two: on fine or aliased texture the
+    /// residual has ripples a pixel apart, the fit settles in one of them, and its own
+    /// sigma, the curvature of that one ripple, knows nothing of the other. The truth
+    /// lies in either about as often, so the sigma takes in the distance between them.
+    fn widen_for_rival(&mut self, left: &GrayImage, right: &GrayImage, x: usize, y: usize) {
+        let m = &mut self.found;
+        let (Some(d), Some(sigma), Some(here)) = (m.disparity_px, m.disparity_sigma_px, &self.fit)
+        else {
+            return;
+        };
+        let h = m.window / 2;
+        let yr = (y as f64 + m.vertical_offset_px) as usize;
+        if let Some(spread) = rival_spread(left, right, x, y, yr, h, d, here, &self.weights) {
+            m.disparity_sigma_px = Some(sigma.hypot(limits::RIVAL_SHARE * spread));
+        }
     }
 }
 
-/// The distance from `d` to another minimum of the intensity fit started a pixel to
-/// either side, when its residual is at most [`limits::RIVAL_EXCESS`] more than the
-/// one at `d`.
+/// The distance from `here` (the intensity fit that gave `d`) to another minimum of
+/// the fit started a pixel to either side of `d`, when its residual is at most
+/// [`limits::RIVAL_EXCESS`] more than the one at `here`.
 #[allow(clippy::too_many_arguments)]
 fn rival_spread(
     left: &GrayImage,
@@ -418,9 +441,9 @@ fn rival_spread(
     yr: usize,
     h: usize,
     d: f64,
+    here: &ShiftFit,
     weights: &[f32],
 ) -> Option<f64> {
-    let here = fit_shift(left, right, x, y, yr, h, d, weights)?;
     let mut spread: Option<f64> = None;
     for step in [-1.0, 1.0] {
         let Some(f) = fit_shift(left, right, x, y, yr, h, d + step, weights) else {
@@ -460,7 +483,8 @@ pub(crate) fn refine_at(
         if (fit.disparity - d0).abs() > 1.0 {
             return None;
         }
-        let spread = rival_spread(left, right, x, y, y, h, fit.disparity, &weights).unwrap_or(0.0);
+        let spread =
+            rival_spread(left, right, x, y, y, h, fit.disparity, &fit, &weights).unwrap_or(0.0);
         return Some((
             fit.disparity,
             fit.sigma
@@ -637,18 +661,18 @@ fn match_window(
     y: usize,
     h: usize,
     opts: &MatchOptions,
-) -> PointMatch {
+) -> WindowMatch {
     let width = left.width() as i32;
     let height = left.height() as i32;
     let (xi, yi, hi) = (x as i32, y as i32, h as i32);
     let w = 2 * h + 1;
     if xi < hi || xi + hi >= width || yi < hi || yi + hi >= height {
-        return PointMatch::border(w);
+        return WindowMatch::border(w);
     }
     let Some((d_lo, d_hi)) =
         forward_range(xi, hi, width, opts.min_disp, opts.max_disp).filter(|(lo, hi)| hi - lo >= 2)
     else {
-        return PointMatch::border(w);
+        return WindowMatch::border(w);
     };
     // Rows beyond the picture's height are never searched, so this bound loses nothing.
     let vt = opts.vertical_tolerance.min(height as usize) as i32;
@@ -685,7 +709,7 @@ fn match_window(
     let yr = (yi + rs.dy) as usize;
     let coarse = d_int as f64 + frac;
     let fit = fit_shift(left, right, x, y, yr, h, coarse, &probe.weights);
-    let (disparity, sigma, quality) = ShiftFit::refine(fit, coarse, c1, opts.refine);
+    let (disparity, sigma, quality) = ShiftFit::refine(fit.as_ref(), coarse, c1, opts.refine);
     // Back-match from the right window into the left picture, with the right
     // window's own support weights.
     let back = BackMatch {
@@ -717,7 +741,7 @@ fn match_window(
     let confidence =
         (quality.clamp(0.0, 1.0) * unique.min(1.0).sqrt() * if consistent { 1.0 } else { 0.25 })
             .clamp(0.0, 1.0);
-    PointMatch {
+    let found = PointMatch {
         status,
         right: Some(RightPx::new(x as f64 - disparity, yr as f64)),
         vertical_offset_px: rs.dy as f64,
@@ -728,6 +752,11 @@ fn match_window(
         curve: rs.curve,
         curve_min_disp: rs.d_lo,
         surface: false,
+    };
+    WindowMatch {
+        found,
+        weights: probe.weights,
+        fit,
     }
 }
 
@@ -849,7 +878,7 @@ impl ShiftFit {
     /// one (its disparity taken only with `refine` and within 1 px of the cost curve's
     /// `coarse` one); else the curve's, with σ 0.5 px and the quality of its minimum
     /// cost `c1`.
-    fn refine(fit: Option<ShiftFit>, coarse: f64, c1: f64, refine: bool) -> (f64, f64, f64) {
+    fn refine(fit: Option<&ShiftFit>, coarse: f64, c1: f64, refine: bool) -> (f64, f64, f64) {
         let Some(fit) = fit else {
             return (coarse, 0.5, (1.0 - c1).clamp(0.0, 1.0));
         };
@@ -921,48 +950,146 @@ fn left_moments(left: &GrayImage, x: usize, y: usize, h: usize, weights: &[f32])
     (total, (sl2 - sl * sl / total).max(1e-9))
 }
 
-/// One window row of [`fit_shift`]: the weights, the left grey levels and the
-/// interpolated right row's values and slopes.
+/// The sums behind one Gauss–Newton step of [`fit_shift`]: the normal equations of the
+/// model `g·R + o` in `(d, g, o)` and the weighted sum of squared residuals.
+#[derive(Default)]
+struct ShiftSums {
+    jtr: [f64; 3],
+    /// `jtj[0][0]`, `jtj[0][1]`, `jtj[0][2]`, `jtj[1][1]`, `jtj[1][2]`; `jtj[2][2]` is
+    /// the weights' sum, the same at every step.
+    jtj: [f64; 5],
+    sse: f64,
+}
+
+impl ShiftSums {
+    /// One window sample: weight `k`, left grey level `l`, the interpolated right
+    /// value `rv` and slope `rd`.
+    #[inline(always)]
+    fn add(&mut self, k: f64, l: f64, rv: f64, rd: f64, g: f64, o: f64) {
+        let res = l - (g * rv + o);
+        // ∂(g·R(x − d) + o)/∂(d, g, o)
+        let j0 = -g * rd;
+        let (kj0, krv) = (k * j0, k * rv);
+        self.jtr[0] += kj0 * res;
+        self.jtr[1] += krv * res;
+        self.jtr[2] += k * res;
+        self.jtj[0] += kj0 * j0;
+        self.jtj[1] += kj0 * rv;
+        self.jtj[2] += kj0;
+        self.jtj[3] += krv * rv;
+        self.jtj[4] += krv;
+        self.sse += k * res * res;
+    }
+}
+
+/// One window row of [`fit_shift`]: its weights and left grey levels, and the right
+/// row from one sample before the first tap (`right[u..u + 4]` are the cubic's four
+/// samples for window column `u`).
 struct ShiftRow<'a> {
     ks: &'a [f32],
     left: &'a [f32],
-    value: &'a [f64],
-    slope: &'a [f64],
+    right: &'a [f32],
 }
 
-impl ShiftRow<'_> {
-    /// Adds the row's terms to the normal equations (upper triangle of `jtj`) of the
-    /// model `g·R + o`, and its squared residuals to `sse`, term by term (so the sums
-    /// run in the same order as one loop over the window).
-    #[inline]
-    #[allow(clippy::needless_range_loop)]
-    fn accumulate(
-        &self,
-        g: f64,
-        o: f64,
-        jtj: &mut [[f64; 3]; 3],
-        jtr: &mut [f64; 3],
-        sse: &mut f64,
-    ) {
-        for u in 0..self.ks.len() {
-            let k = self.ks[u] as f64;
-            let l = self.left[u] as f64;
-            let (rv, rd) = (self.value[u], self.slope[u]);
-            let res = l - (g * rv + o);
-            // ∂(g·R(x − d) + o)/∂(d, g, o)
-            let j0 = -g * rd;
-            let (kj0, krv) = (k * j0, k * rv);
-            jtr[0] += kj0 * res;
-            jtr[1] += krv * res;
-            jtr[2] += k * res;
-            jtj[0][0] += kj0 * j0;
-            jtj[0][1] += kj0 * rv;
-            jtj[0][2] += kj0;
-            jtj[1][1] += krv * rv;
-            jtj[1][2] += krv;
-            jtj[2][2] += k;
-            *sse += k * res * res;
+/// Adds every row's samples to the sums, the right picture interpolated with the
+/// cubic taps `cv` (value) and `cd` (slope) shared by the whole window.
+fn shift_sums(rows: &[ShiftRow], cv: [f64; 4], cd: [f64; 4], g: f64, o: f64) -> ShiftSums {
+    #[cfg(target_arch = "x86_64")]
+    if is_x86_feature_detected!("avx2") && is_x86_feature_detected!("fma") {
+        // SAFETY: the CPU has the features the function is compiled for.
+        return unsafe { shift_sums_avx2(rows, cv, cd, g, o) };
+    }
+    let mut s = ShiftSums::default();
+    for row in rows {
+        shift_row_tail(row, 0, cv, cd, g, o, &mut s);
+    }
+    s
+}
+
+/// The samples of `row` from column `from` on, one at a time.
+#[inline(always)]
+fn shift_row_tail(
+    row: &ShiftRow,
+    from: usize,
+    cv: [f64; 4],
+    cd: [f64; 4],
+    g: f64,
+    o: f64,
+    s: &mut ShiftSums,
+) {
+    for u in from..row.ks.len() {
+        let p = &row.right[u..u + 4];
+        let (p0, p1, p2, p3) = (p[0] as f64, p[1] as f64, p[2] as f64, p[3] as f64);
+        let rv = cv[0] * p0 + cv[1] * p1 + cv[2] * p2 + cv[3] * p3;
+        let rd = cd[0] * p0 + cd[1] * p1 + cd[2] * p2 + cd[3] * p3;
+        s.add(row.ks[u] as f64, row.left[u] as f64, rv, rd, g, o);
+    }
+}
+
+/// [`shift_sums`] four columns at a time in AVX registers, each sum in four partial
+/// sums: scalar, the eleven sums wait on each other's additions and the
+/// interpolation is done twice over.
+///
+/// # Safety
+/// The CPU has AVX2 and FMA.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+unsafe fn shift_sums_avx2(
+    rows: &[ShiftRow],
+    cv: [f64; 4],
+    cd: [f64; 4],
+    g: f64,
+    o: f64,
+) -> ShiftSums {
+    use std::arch::x86_64::*;
+    let cvv = cv.map(|c| _mm256_set1_pd(c));
+    let cdv = cd.map(|c| _mm256_set1_pd(c));
+    let (gv, ov, ngv) = (_mm256_set1_pd(g), _mm256_set1_pd(o), _mm256_set1_pd(-g));
+    let mut acc = [_mm256_setzero_pd(); 9];
+    let mut tail = ShiftSums::default();
+    for row in rows {
+        let n = row.ks.len();
+        assert!(row.left.len() >= n && row.right.len() >= n + 3);
+        let whole = n - n % 4;
+        let (kp, lp, rp) = (row.ks.as_ptr(), row.left.as_ptr(), row.right.as_ptr());
+        let mut u = 0;
+        while u < whole {
+            let k = _mm256_cvtps_pd(_mm_loadu_ps(kp.add(u)));
+            let l = _mm256_cvtps_pd(_mm_loadu_ps(lp.add(u)));
+            let p: [__m256d; 4] =
+                std::array::from_fn(|t| _mm256_cvtps_pd(_mm_loadu_ps(rp.add(u + t))));
+            let mut rv = _mm256_mul_pd(cvv[0], p[0]);
+            let mut rd = _mm256_mul_pd(cdv[0], p[0]);
+            for t in 1..4 {
+                rv = _mm256_fmadd_pd(cvv[t], p[t], rv);
+                rd = _mm256_fmadd_pd(cdv[t], p[t], rd);
+            }
+            let res = _mm256_sub_pd(l, _mm256_fmadd_pd(gv, rv, ov));
+            let j0 = _mm256_mul_pd(ngv, rd);
+            let (kj0, krv) = (_mm256_mul_pd(k, j0), _mm256_mul_pd(k, rv));
+            acc[0] = _mm256_fmadd_pd(kj0, res, acc[0]);
+            acc[1] = _mm256_fmadd_pd(krv, res, acc[1]);
+            acc[2] = _mm256_fmadd_pd(k, res, acc[2]);
+            acc[3] = _mm256_fmadd_pd(kj0, j0, acc[3]);
+            acc[4] = _mm256_fmadd_pd(kj0, rv, acc[4]);
+            acc[5] = _mm256_add_pd(acc[5], kj0);
+            acc[6] = _mm256_fmadd_pd(krv, rv, acc[6]);
+            acc[7] = _mm256_add_pd(acc[7], krv);
+            acc[8] = _mm256_fmadd_pd(_mm256_mul_pd(k, res), res, acc[8]);
+            u += 4;
         }
+        shift_row_tail(row, whole, cv, cd, g, o, &mut tail);
+    }
+    let mut t = [0.0f64; 9];
+    for (q, v) in acc.iter().enumerate() {
+        let mut lanes = [0.0f64; 4];
+        _mm256_storeu_pd(lanes.as_mut_ptr(), *v);
+        t[q] = lanes.iter().sum();
+    }
+    ShiftSums {
+        jtr: [t[0] + tail.jtr[0], t[1] + tail.jtr[1], t[2] + tail.jtr[2]],
+        jtj: std::array::from_fn(|q| t[3 + q] + tail.jtj[q]),
+        sse: t[8] + tail.sse,
     }
 }
 
@@ -988,8 +1115,6 @@ fn fit_shift(
     let width = right.width() as f64;
     let mut theta = [d0, 1.0, 0.0];
     let (total, sst) = left_moments(left, x, y, h, weights);
-    let mut rv = vec![0.0f64; w];
-    let mut rd = vec![0.0f64; w];
     let mut last = None;
     for it in 0..6 {
         let [d, g, o] = theta;
@@ -1001,30 +1126,20 @@ fn fit_shift(
         let i0 = start.floor();
         let t = start - i0;
         let i0 = i0 as usize;
+        // Every sample of the window lies the same fraction `t` past a whole pixel, so
+        // the four taps of the cubic (for the value and for the derivative) are shared;
+        // the test above keeps every tap inside the row.
         let (cv, cd) = cubic_taps(t);
-        let mut jtj = [[0.0f64; P]; P];
-        let mut jtr = [0.0f64; P];
-        let mut sse = 0.0;
-        for v in 0..w {
-            let lrow = &left.row(y + v - h)[x - h..=x + h];
-            // Every sample of the window lies the same fraction `t` past a whole pixel,
-            // so the four taps of the cubic (for the value and for the derivative) are
-            // shared; the test above keeps every tap inside the row.
-            let rrow = &right.row(yr + v - h)[i0 - 1..i0 + w + 2];
-            for (u, p) in rrow.windows(4).enumerate().take(w) {
-                let (p0, p1, p2, p3) = (p[0] as f64, p[1] as f64, p[2] as f64, p[3] as f64);
-                rv[u] = cv[0] * p0 + cv[1] * p1 + cv[2] * p2 + cv[3] * p3;
-                rd[u] = cd[0] * p0 + cd[1] * p1 + cd[2] * p2 + cd[3] * p3;
-            }
-            let ks = &weights[v * w..(v + 1) * w];
-            let row = ShiftRow {
-                ks,
-                left: lrow,
-                value: &rv,
-                slope: &rd,
-            };
-            row.accumulate(g, o, &mut jtj, &mut jtr, &mut sse);
-        }
+        let rows: Vec<ShiftRow> = (0..w)
+            .map(|v| ShiftRow {
+                ks: &weights[v * w..(v + 1) * w],
+                left: &left.row(y + v - h)[x - h..=x + h],
+                right: &right.row(yr + v - h)[i0 - 1..i0 + w + 2],
+            })
+            .collect();
+        let sums = shift_sums(&rows, cv, cd, g, o);
+        let (jtr, sse, q) = (sums.jtr, sums.sse, sums.jtj);
+        let mut jtj = [[q[0], q[1], q[2]], [0.0, q[3], q[4]], [0.0, 0.0, total]];
         for a in 0..P {
             for b in 0..a {
                 jtj[a][b] = jtj[b][a];
