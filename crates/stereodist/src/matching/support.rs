@@ -46,6 +46,10 @@ mod limits {
     /// extent as the left one within this, px, and 2 % of its side: a board facing the cameras looks the
     /// same in both, a slanted or partly hidden surface does not.
     pub const SHAPE_TOLERANCE_PX: f64 = 2.5;
+    /// …or the two supports must share this much of their pixels (intersection over
+    /// union): a thin part joined to one flood moves an edge of its extent but adds
+    /// few pixels, while a slanted or partly hidden surface loses a whole strip.
+    pub const SHAPE_OVERLAP: f64 = 0.9;
     /// Bias of an outline-located disparity, px times the support's side in px: the
     /// background mixing into the outline pulls it by about this over the side.
     pub const OUTLINE_BIAS_PX2: f64 = 2.5;
@@ -338,6 +342,8 @@ fn costs(px: &[Px], s: &Support, right: &GrayImage, dy: i32, d_lo: i32, d_hi: i3
 struct Fit {
     disparity: f64,
     sigma: f64,
+    /// The share of the support's weight the biweight keeps at all (residual within
+    /// its cut-off): not the biweights' mean, which even pure noise holds near 0.9.
     inlier_share: f64,
     correlation: f64,
 }
@@ -356,7 +362,7 @@ fn robust_fit(px: &[Px], s: &Support, right: &GrayImage, dy: i32, d0: f64) -> Op
         let [d, g, o] = theta;
         let mut jtj = [[0.0f64; 3]; 3];
         let mut jtr = [0.0f64; 3];
-        let (mut sse, mut wsum, mut wall) = (0.0, 0.0, 0.0);
+        let (mut sse, mut wsum, mut wall, mut kept) = (0.0, 0.0, 0.0, 0.0);
         let mut res = Vec::with_capacity(px.len());
         let mut meat = [[0.0f64; 3]; 3];
         for (p, &rw) in px.iter().zip(&robust) {
@@ -395,6 +401,7 @@ fn robust_fit(px: &[Px], s: &Support, right: &GrayImage, dy: i32, d0: f64) -> Op
             }
             sse += k * r * r;
             wsum += k;
+            kept += p.k as f64;
         }
         let step = solve(jtj, jtr)?;
         // The sandwich estimate of the disparity's variance, `(JᵀWJ)⁻¹ (Σ w² r² j jᵀ)
@@ -409,7 +416,7 @@ fn robust_fit(px: &[Px], s: &Support, right: &GrayImage, dy: i32, d0: f64) -> Op
             // Neighbouring residuals are not independent (the lens and the
             // interpolation spread each over about two pixels each way).
             sigma: limits::RESIDUAL_CORRELATION * var_d.max(0.0).sqrt(),
-            inlier_share: wsum / wall.max(1e-9),
+            inlier_share: kept / wall.max(1e-9),
             correlation: (1.0 - sse / wsum.max(1e-9) * wall / var_a).max(0.0).sqrt(),
         });
         for (t, st) in theta.iter_mut().zip(step) {
@@ -648,7 +655,9 @@ pub(crate) fn match_on_surface(
 }
 
 /// The back-check of a surface match: the surface grown in the right picture from the
-/// match has the left one's extent, shifted by the disparity.
+/// match has the left one's extent, shifted by the disparity — or, where a thin part
+/// (a pole, a wire, a dark seam of the backdrop) joins one flood and not the other and
+/// so moves an edge of the extent, nearly all the same pixels.
 fn same_shape_on_the_right(
     right: &GrayImage,
     x: usize,
@@ -668,10 +677,37 @@ fn same_shape_on_the_right(
     };
     let t = limits::SHAPE_TOLERANCE_PX + 0.02 * s.w.max(s.h) as f64;
     let near = |a: f64, b: f64| (a - b).abs() <= t;
-    near(r.x0 as f64, s.x0 as f64 - d)
+    let same_extent = near(r.x0 as f64, s.x0 as f64 - d)
         && near((r.x0 + r.w) as f64, (s.x0 + s.w) as f64 - d)
         && near(r.y0 as f64, s.y0 as f64 + dy)
-        && near((r.y0 + r.h) as f64, (s.y0 + s.h) as f64 + dy)
+        && near((r.y0 + r.h) as f64, (s.y0 + s.h) as f64 + dy);
+    same_extent || overlap(s, &r, d, dy) >= limits::SHAPE_OVERLAP
+}
+
+/// How many of the two supports' pixels coincide with the left one moved by the
+/// match `d`, `dy` (rounded to whole pixels): intersection over union.
+fn overlap(l: &Support, r: &Support, d: f64, dy: f64) -> f64 {
+    let (sx, sy) = ((-d).round() as i64, dy.round() as i64);
+    let right_at = |xx: i64, yy: i64| {
+        let (u, v) = (xx - r.x0 as i64, yy - r.y0 as i64);
+        u >= 0
+            && v >= 0
+            && (u as usize) < r.w
+            && (v as usize) < r.h
+            && r.weights[v as usize * r.w + u as usize] > 0.0
+    };
+    let mut both = 0usize;
+    for v in 0..l.h {
+        for u in 0..l.w {
+            if l.weights[v * l.w + u] > 0.0
+                && right_at((l.x0 + u) as i64 + sx, (l.y0 + v) as i64 + sy)
+            {
+                both += 1;
+            }
+        }
+    }
+    let union = l.active() + r.active() - both;
+    both as f64 / union.max(1) as f64
 }
 
 /// The box `[x0, y0, x1, y1]` (left picture px, inclusive corners) checked against the
