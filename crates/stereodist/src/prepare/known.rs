@@ -196,6 +196,86 @@ pub fn solve_known(
     measured: &[Vec<Measurement>],
     baseline_known: bool,
 ) -> Result<Solved, KnownError> {
+    let Plan {
+        solve_b,
+        solve_d,
+        n_dist,
+        n_far,
+        unknowns,
+        needed,
+    } = plan(known, baseline_known)?;
+    let obs = observe(probe, known, measured)?;
+    let mut theta = [rig.baseline_m, rig.doffs()];
+    // Distances and far points are linear in (B, doffs): start from their solution
+    // where they fix the unknowns, else from the rig.
+    if let Some(t) = linear_start(known, &obs, solve_b, solve_d, theta) {
+        theta = t;
+    }
+    if solve_b && n_dist == 0 {
+        // Lengths alone: B in proportion.
+        if let Some(b) = length_start(known, &obs, theta[1]) {
+            theta[0] = b;
+        }
+    }
+    if solve_d && !solve_b && n_dist + n_far == 0 {
+        // Lengths alone with the baseline known: a length is as far as its ends' rays
+        // are apart times B/(d + doffs), which starts the shift in front of the cameras
+        // (the fit alone could settle on the mirror solution behind them).
+        if let Some(d) = length_shift_start(known, &obs, theta[0]) {
+            theta[1] = d;
+        }
+    }
+    let (theta, cov) = gauss_newton(known, &obs, theta, [solve_b, solve_d], &unknowns)?;
+    let r = residuals(known, &obs, theta[0], theta[1]);
+    let chi2: f64 = r.iter().map(|v| v * v).sum();
+    let dof = r.len().saturating_sub(needed);
+    let inflate = if dof > 0 {
+        (chi2 / dof as f64).max(1.0)
+    } else {
+        1.0
+    };
+    let [b, doffs] = theta;
+    let behind = known.iter().zip(&obs).any(|(k, o)| {
+        !matches!(k.kind, KnownKind::Far { .. }) && o.d.iter().any(|d| d + doffs <= 0.0)
+    });
+    if !(b.is_finite() && b > 0.0 && doffs.is_finite())
+        || behind
+        || r.iter().any(|v| !v.is_finite())
+    {
+        return Err(KnownError::Unsolvable {
+            unknowns,
+            message: format!(
+                "the best fit (baseline {b:.4} m, frame shift {doffs:.2} px) puts a reference at or beyond infinity; check the references' values and units"
+            ),
+        });
+    }
+    Ok(Solved {
+        baseline_m: b,
+        baseline_sigma_m: solve_b.then(|| (cov[0][0] * inflate).max(0.0).sqrt()),
+        doffs_px: doffs,
+        doffs_sigma_px: solve_d.then(|| (cov[1][1] * inflate).max(0.0).sqrt()),
+        references: known.len(),
+        chi_rms: if dof > 0 {
+            (chi2 / dof as f64).sqrt()
+        } else {
+            0.0
+        },
+    })
+}
+
+/// What the references are to solve and how many unknowns that is.
+struct Plan {
+    solve_b: bool,
+    solve_d: bool,
+    n_dist: usize,
+    n_far: usize,
+    unknowns: String,
+    needed: usize,
+}
+
+/// Which unknowns `known` fix (see [`solve_known`]), refusing references too few for
+/// them.
+fn plan(known: &[Known], baseline_known: bool) -> Result<Plan, KnownError> {
     let n_dist = count(known, |k| matches!(k, KnownKind::Distance { .. }));
     let n_len = count(known, |k| matches!(k, KnownKind::Length { .. }));
     let n_far = count(known, |k| matches!(k, KnownKind::Far { .. }));
@@ -240,6 +320,23 @@ pub fn solve_known(
                 .name(Input::FarAt),
         });
     }
+    Ok(Plan {
+        solve_b,
+        solve_d,
+        n_dist,
+        n_far,
+        unknowns,
+        needed,
+    })
+}
+
+/// Each reference's points as disparities, σ and rays, after checking its values; the
+/// first reference whose point did not match ok is refused by name.
+fn observe(
+    probe: &Rig,
+    known: &[Known],
+    measured: &[Vec<Measurement>],
+) -> Result<Vec<Observed>, KnownError> {
     if measured.len() != known.len() {
         return Err(KnownError::Measure(format!(
             "{} references but {} measured",
@@ -277,34 +374,29 @@ pub fn solve_known(
         }
         obs.push(o);
     }
-    let residuals = |b: f64, doffs: f64| -> Vec<f64> {
-        known
-            .iter()
-            .zip(&obs)
-            .map(|(k, o)| residual(&k.kind, o, b, doffs))
-            .collect()
-    };
-    let mut theta = [rig.baseline_m, rig.doffs()];
-    // Distances and far points are linear in (B, doffs): start from their solution
-    // where they fix the unknowns, else from the rig.
-    if let Some(t) = linear_start(known, &obs, solve_b, solve_d, theta) {
-        theta = t;
-    }
-    if solve_b && n_dist == 0 {
-        // Lengths alone: B in proportion.
-        if let Some(b) = length_start(known, &obs, theta[1]) {
-            theta[0] = b;
-        }
-    }
-    if solve_d && !solve_b && n_dist + n_far == 0 {
-        // Lengths alone with the baseline known: a length is as far as its ends' rays
-        // are apart times B/(d + doffs), which starts the shift in front of the cameras
-        // (the fit alone could settle on the mirror solution behind them).
-        if let Some(d) = length_shift_start(known, &obs, theta[0]) {
-            theta[1] = d;
-        }
-    }
-    let free = [solve_b, solve_d];
+    Ok(obs)
+}
+
+/// Every reference's misfit in its σ for baseline `b` and shift `doffs`.
+fn residuals(known: &[Known], obs: &[Observed], b: f64, doffs: f64) -> Vec<f64> {
+    known
+        .iter()
+        .zip(obs)
+        .map(|(k, o)| residual(&k.kind, o, b, doffs))
+        .collect()
+}
+
+/// Gauss–Newton from `theta` on the `free` unknowns (numeric Jacobian, halving steps
+/// that do not lower the cost): the solution and the inverse normal matrix of the last
+/// step, which is its covariance before scaling by the scatter.
+fn gauss_newton(
+    known: &[Known],
+    obs: &[Observed],
+    mut theta: [f64; 2],
+    free: [bool; 2],
+    unknowns: &str,
+) -> Result<([f64; 2], [[f64; 2]; 2]), KnownError> {
+    let residuals = |b: f64, doffs: f64| residuals(known, obs, b, doffs);
     let mut cov = [[0.0; 2]; 2];
     for _ in 0..30 {
         let r0 = residuals(theta[0], theta[1]);
@@ -341,7 +433,7 @@ pub fn solve_known(
         }
         let Some(inv) = inverse2(a) else {
             return Err(KnownError::Unsolvable {
-                unknowns,
+                unknowns: unknowns.to_string(),
                 message: "the references say the same thing (two distances nearly alike, or points that do not move with the unknown); give references at clearly different distances".into(),
             });
         };
@@ -367,41 +459,7 @@ pub fn solve_known(
             break;
         }
     }
-    let r = residuals(theta[0], theta[1]);
-    let chi2: f64 = r.iter().map(|v| v * v).sum();
-    let dof = r.len().saturating_sub(needed);
-    let inflate = if dof > 0 {
-        (chi2 / dof as f64).max(1.0)
-    } else {
-        1.0
-    };
-    let [b, doffs] = theta;
-    let behind = known.iter().zip(&obs).any(|(k, o)| {
-        !matches!(k.kind, KnownKind::Far { .. }) && o.d.iter().any(|d| d + doffs <= 0.0)
-    });
-    if !(b.is_finite() && b > 0.0 && doffs.is_finite())
-        || behind
-        || r.iter().any(|v| !v.is_finite())
-    {
-        return Err(KnownError::Unsolvable {
-            unknowns,
-            message: format!(
-                "the best fit (baseline {b:.4} m, frame shift {doffs:.2} px) puts a reference at or beyond infinity; check the references' values and units"
-            ),
-        });
-    }
-    Ok(Solved {
-        baseline_m: b,
-        baseline_sigma_m: solve_b.then(|| (cov[0][0] * inflate).max(0.0).sqrt()),
-        doffs_px: doffs,
-        doffs_sigma_px: solve_d.then(|| (cov[1][1] * inflate).max(0.0).sqrt()),
-        references: known.len(),
-        chi_rms: if dof > 0 {
-            (chi2 / dof as f64).sqrt()
-        } else {
-            0.0
-        },
-    })
+    Ok((theta, cov))
 }
 
 fn count(known: &[Known], f: impl Fn(&KnownKind) -> bool) -> usize {
