@@ -579,21 +579,107 @@ fn fit(
     let mut cams = Vec::new();
     let mut mono_poses: Vec<Vec<Option<Pose>>> = Vec::new();
     for c in 0..n_cams {
-        let seen: Vec<usize> = active
-            .iter()
-            .copied()
-            .filter(|&i| views[i].corners[c].is_some())
-            .collect();
         let side = if n_cams == 2 {
             ["left", "right"][c]
         } else {
             "camera"
         };
+        let mono = Mono {
+            views,
+            active,
+            points,
+            board2: &board2,
+            camera: c,
+            side,
+            model,
+        };
+        let (cam, by_view) = mono.fit(width, height)?;
+        cams.push(cam);
+        mono_poses.push(by_view);
+    }
+    fit_joint(views, active, points, model, cams, &mono_poses)
+}
+
+/// One camera's views, for its closed-form start and its fit alone.
+struct Mono<'a> {
+    views: &'a [ViewCorners],
+    active: &'a [usize],
+    points: &'a [Vector3<f64>],
+    /// The board's points in its plane.
+    board2: &'a [[f64; 2]],
+    camera: usize,
+    /// The camera's name in messages.
+    side: &'a str,
+    model: LensModel,
+}
+
+impl Mono<'_> {
+    /// The camera's parameters fitted alone and its pose in each view it sees
+    /// (`None` in the others).
+    fn fit(
+        &self,
+        width: usize,
+        height: usize,
+    ) -> Result<([f64; model::MAX_CAMERA_PARAMS], Vec<Option<Pose>>)> {
+        let (views, c) = (self.views, self.camera);
+        let seen: Vec<usize> = self
+            .active
+            .iter()
+            .copied()
+            .filter(|&i| views[i].corners[c].is_some())
+            .collect();
+        let (k, poses) = self.start(&seen, width, height)?;
+        let mut cam = [0.0; model::MAX_CAMERA_PARAMS];
+        cam[0] = k[(0, 0)];
+        cam[1] = k[(1, 1)];
+        cam[2] = k[(0, 2)];
+        cam[3] = k[(1, 2)];
+        let obs: Vec<ViewObs> = seen
+            .iter()
+            .map(|&i| ViewObs {
+                px: vec![Some(to_vec2(views[i].corners[c].as_ref().expect("seen")))],
+                ids: vec![views[i].ids(c).map(<[usize]>::to_vec)],
+            })
+            .collect();
+        let problem = Problem {
+            model: self.model,
+            board: self.points,
+            views: &obs,
+            n_cams: 1,
+        };
+        let f = problem
+            .solve(Params {
+                cams: vec![cam],
+                stereo: (Matrix3::identity(), Vector3::zeros()),
+                poses,
+            })
+            .ok_or_else(|| {
+                Error::invalid(
+                    format!("{} camera", self.side),
+                    "the fit of this camera alone failed to converge",
+                )
+            })?;
+        let mut by_view = vec![None; views.len()];
+        for (&i, p) in seen.iter().zip(f.params.poses) {
+            by_view[i] = Some(p);
+        }
+        Ok((f.params.cams[0], by_view))
+    }
+
+    /// The closed-form start from the views `seen`: the camera matrix (Zhang's for a
+    /// pinhole, [`fisheye_start`] for a fisheye) and a pose per view.
+    fn start(
+        &self,
+        seen: &[usize],
+        width: usize,
+        height: usize,
+    ) -> Result<(Matrix3<f64>, Vec<Pose>)> {
+        let (views, c, side) = (self.views, self.camera, self.side);
         // A ChArUco view holds the corners it found, by id; a chessboard view all.
         let on_board = |i: usize| -> Vec<[f64; 2]> {
             match views[i].ids(c) {
-                Some(ids) => ids.iter().map(|&k| board2[k]).collect(),
-                None => board2.clone(),
+                Some(ids) => ids.iter().map(|&k| self.board2[k]).collect(),
+                None => self.board2.to_vec(),
             }
         };
         let hs: Vec<Matrix3<f64>> = seen
@@ -608,7 +694,7 @@ fn fit(
                     })
             })
             .collect::<Result<_>>()?;
-        let (k, poses) = match model {
+        match self.model {
             LensModel::Pinhole { .. } => {
                 let k = zhang::intrinsics(&hs, width, height).ok_or_else(|| {
                     Error::invalid(
@@ -618,14 +704,14 @@ fn fit(
                 })?;
                 let poses: Vec<Pose> = hs
                     .iter()
-                    .zip(&seen)
+                    .zip(seen)
                     .map(|(h, &i)| {
                         zhang::pose(&k, h).ok_or_else(|| {
                             Error::invalid(views[i].names[c].clone(), "no pose from the homography")
                         })
                     })
                     .collect::<Result<_>>()?;
-                (k, poses)
+                Ok((k, poses))
             }
             LensModel::Fisheye => {
                 let k = fisheye_start(&hs, width, height);
@@ -644,48 +730,26 @@ fn fit(
                             })
                     })
                     .collect::<Result<_>>()?;
-                (k, poses)
+                Ok((k, poses))
             }
-        };
-        let mut cam = [0.0; model::MAX_CAMERA_PARAMS];
-        cam[0] = k[(0, 0)];
-        cam[1] = k[(1, 1)];
-        cam[2] = k[(0, 2)];
-        cam[3] = k[(1, 2)];
-        let obs: Vec<ViewObs> = seen
-            .iter()
-            .map(|&i| ViewObs {
-                px: vec![Some(to_vec2(views[i].corners[c].as_ref().expect("seen")))],
-                ids: vec![views[i].ids(c).map(<[usize]>::to_vec)],
-            })
-            .collect();
-        let problem = Problem {
-            model,
-            board: points,
-            views: &obs,
-            n_cams: 1,
-        };
-        let f = problem
-            .solve(Params {
-                cams: vec![cam],
-                stereo: (Matrix3::identity(), Vector3::zeros()),
-                poses,
-            })
-            .ok_or_else(|| {
-                Error::invalid(
-                    format!("{side} camera"),
-                    "the fit of this camera alone failed to converge",
-                )
-            })?;
-        cams.push(f.params.cams[0]);
-        let mut by_view = vec![None; views.len()];
-        for (&i, p) in seen.iter().zip(f.params.poses) {
-            by_view[i] = Some(p);
         }
-        mono_poses.push(by_view);
     }
+}
+
+/// The joint fit of every camera, the stereo pose and the board's poses, started from
+/// the cameras fitted alone (`cams`, `mono_poses` by camera and view). Returns the fit
+/// and the views as the problem saw them.
+fn fit_joint(
+    views: &[ViewCorners],
+    active: &[usize],
+    points: &[Vector3<f64>],
+    model: LensModel,
+    cams: Vec<[f64; model::MAX_CAMERA_PARAMS]>,
+    mono_poses: &[Vec<Option<Pose>>],
+) -> Result<(solve::Fit, Vec<ViewObs>)> {
+    let n_cams = cams.len();
     let stereo = if n_cams == 2 {
-        stereo_start(active, &mono_poses)
+        stereo_start(active, mono_poses)
             .ok_or_else(|| Error::invalid("stereo", "no view seen by both cameras"))?
     } else {
         (Matrix3::identity(), Vector3::zeros())
