@@ -6,7 +6,7 @@ use crate::{Board, Error, Result, ViewCorners};
 use rayon::prelude::*;
 use std::path::{Path, PathBuf};
 use stereodist::calib::charuco::{find_charuco, CharucoBoard, Dictionary};
-use stereodist::{GrayImage, Length};
+use stereodist::{GrayImage, Input, Length, Message};
 
 /// The pictures to calibrate from.
 #[derive(Debug, Clone, PartialEq)]
@@ -70,9 +70,17 @@ pub fn find_pairs(dir: &Path, mono: bool) -> Result<PictureSet> {
         pairs.push((f.clone(), right));
     }
     if pairs.is_empty() {
-        return Err(Error::invalid(
-            dir.display().to_string(),
-            "no pairs named left*.png|jpg / right*.png|jpg (give --pairs FILE for other names, --mono for one camera)",
+        return Err(Error::input(
+            Input::Pairs,
+            Message::new()
+                .text(format!(
+                    "{}: no pairs named left*.png|jpg / right*.png|jpg (give ",
+                    dir.display()
+                ))
+                .how(Input::Pairs)
+                .text(" for other names, ")
+                .name(Input::Mono)
+                .text(" for one camera)"),
         ));
     }
     Ok(PictureSet::Pairs(pairs))
@@ -125,9 +133,11 @@ pub fn read_pairs_csv(path: &Path, base: &Path) -> Result<PictureSet> {
 /// `9x6`: inner corners, both at least 2.
 pub fn parse_board(text: &str) -> Result<(usize, usize)> {
     let bad = || {
-        Error::invalid(
-            format!("--board '{text}'"),
-            "expected the inner corners as COLSxROWS, e.g. 9x6",
+        Error::input(
+            Input::Board,
+            Message::new().name(Input::Board).text(format!(
+                " '{text}': expected the inner corners as COLSxROWS, e.g. 9x6"
+            )),
         )
     };
     let (a, b) = text.trim().split_once(['x', 'X']).ok_or_else(bad)?;
@@ -136,9 +146,11 @@ pub fn parse_board(text: &str) -> Result<(usize, usize)> {
         b.trim().parse().map_err(|_| bad())?,
     );
     if a < 2 || b < 2 || a > 100 || b > 100 {
-        return Err(Error::invalid(
-            format!("--board '{text}'"),
-            "each side needs 2 to 100 inner corners",
+        return Err(Error::input(
+            Input::Board,
+            Message::new()
+                .name(Input::Board)
+                .text(format!(" '{text}': each side needs 2 to 100 inner corners")),
         ));
     }
     Ok((a, b))
@@ -146,18 +158,23 @@ pub fn parse_board(text: &str) -> Result<(usize, usize)> {
 
 /// The square size with its unit (`25mm`, `0.025m`, `1in`), over 0.
 pub fn parse_square(text: &str) -> Result<f64> {
-    parse_length("--square", "square", text)
+    parse_length(Input::Square, "square", text)
 }
 
-fn parse_length(flag: &str, what: &str, text: &str) -> Result<f64> {
-    let l: Length = text
-        .parse()
-        .map_err(|e: stereodist::Error| Error::invalid(flag, e.to_string()))?;
+fn parse_length(input: Input, what: &str, text: &str) -> Result<f64> {
+    let l: Length = text.parse().map_err(|e: stereodist::Error| {
+        Error::input(
+            input.clone(),
+            Message::new().name(input.clone()).text(format!(": {e}")),
+        )
+    })?;
     let m = l.m();
     if m.is_nan() || m <= 0.0 {
-        return Err(Error::invalid(
-            flag,
-            format!("the {what} must be larger than 0, found '{text}'"),
+        return Err(Error::input(
+            input.clone(),
+            Message::new().name(input).text(format!(
+                ": the {what} must be larger than 0, found '{text}'"
+            )),
         ));
     }
     Ok(m)
@@ -173,9 +190,11 @@ pub fn parse_charuco(
     dict: Option<&str>,
 ) -> Result<CharucoBoard> {
     let bad = || {
-        Error::invalid(
-            format!("--board 'charuco:{squares}'"),
-            "expected the squares as charuco:COLSxROWS, e.g. charuco:7x5",
+        Error::input(
+            Input::Board,
+            Message::new().name(Input::Board).text(format!(
+                " 'charuco:{squares}': expected the squares as charuco:COLSxROWS, e.g. charuco:7x5"
+            )),
         )
     };
     let (a, b) = squares.trim().split_once(['x', 'X']).ok_or_else(bad)?;
@@ -190,16 +209,23 @@ pub fn parse_charuco(
             .join(", ")
     };
     let marker = marker.ok_or_else(|| {
-        Error::invalid(
-            "--marker",
-            "a ChArUco board needs the marker's side with its unit, e.g. --marker 22mm",
+        Error::input(
+            Input::Marker,
+            Message::new()
+                .name(Input::Marker)
+                .text(": a ChArUco board needs the marker's side with its unit, e.g. ")
+                .name(Input::Marker)
+                .text(" 22mm"),
         )
     })?;
-    let marker_m = parse_length("--marker", "marker", marker)?;
+    let marker_m = parse_length(Input::Marker, "marker", marker)?;
     let dict = dict.ok_or_else(|| {
-        Error::invalid(
-            "--dict",
-            format!("a ChArUco board needs its dictionary, one of {}", names()),
+        Error::input(
+            Input::Dictionary,
+            Message::new().name(Input::Dictionary).text(format!(
+                ": a ChArUco board needs its dictionary, one of {}",
+                names()
+            )),
         )
     })?;
     let dictionary: Dictionary = dict.parse()?;
@@ -455,6 +481,76 @@ mod tests {
         let e = parse_square("25").unwrap_err().to_string();
         assert!(e.contains("--square") && e.contains("unit"), "{e}");
         assert!(parse_square("0mm").is_err());
+    }
+
+    /// The inputs' names in plain words: what the messages say apart from the command
+    /// line's flag names, which are the front end's.
+    struct Plain;
+
+    impl stereodist::InputNames for Plain {
+        fn name(&self, input: &Input) -> String {
+            input.plain()
+        }
+    }
+
+    /// The library's error about an input, rendered in plain words.
+    fn plain(e: Error) -> (Input, String) {
+        match e {
+            Error::Library(e) => (e.input().expect("an input").clone(), e.describe(&Plain)),
+            e => panic!("not about an input: {e}"),
+        }
+    }
+
+    #[test]
+    fn bad_board_flags_name_the_input_not_a_flag() {
+        let cases: [(Error, Input, &str); 7] = [
+            (parse_board("9").unwrap_err(), Input::Board, "board '9'"),
+            (
+                parse_square("25").unwrap_err(),
+                Input::Square,
+                "square side: ",
+            ),
+            (
+                parse_charuco("7", 0.03, Some("22mm"), Some("5x5_100")).unwrap_err(),
+                Input::Board,
+                "board 'charuco:7'",
+            ),
+            (
+                parse_charuco("7x5", 0.03, None, Some("5x5_100")).unwrap_err(),
+                Input::Marker,
+                "marker side: ",
+            ),
+            (
+                parse_charuco("7x5", 0.03, Some("22"), Some("5x5_100")).unwrap_err(),
+                Input::Marker,
+                "marker side: length '22'",
+            ),
+            (
+                parse_charuco("7x5", 0.03, Some("22mm"), None).unwrap_err(),
+                Input::Dictionary,
+                "marker dictionary: ",
+            ),
+            (
+                parse_charuco("7x5", 0.03, Some("22mm"), Some("5x5_99")).unwrap_err(),
+                Input::Dictionary,
+                "marker dictionary '5x5_99'",
+            ),
+        ];
+        for (e, want, start) in cases {
+            let (input, text) = plain(e);
+            assert_eq!(input, want, "{text}");
+            assert!(text.starts_with(start), "{text}");
+            assert!(!text.contains("--"), "{text}");
+        }
+        let dir = std::env::temp_dir().join(format!("sd-calib-empty-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let (input, text) = plain(find_pairs(&dir, false).unwrap_err());
+        std::fs::remove_dir_all(&dir).unwrap();
+        assert_eq!(input, Input::Pairs, "{text}");
+        assert!(
+            text.contains("no pairs named") && !text.contains("--"),
+            "{text}"
+        );
     }
 
     #[test]

@@ -48,7 +48,8 @@ use stereodist::StereoCalibration;
 /// What can go wrong; every message is one line naming the file or flag.
 #[derive(Debug, thiserror::Error)]
 pub enum Error {
-    /// From the library: a picture that cannot be read, and the like.
+    /// From the library: a picture that cannot be read, and the like; also a user input
+    /// at fault (`stereodist::Error::Input`), which each front end names in its words.
     #[error(transparent)]
     Library(#[from] stereodist::Error),
     /// Bad input or a calibration that cannot be made from it.
@@ -62,6 +63,10 @@ pub enum Error {
 }
 
 impl Error {
+    pub(crate) fn input(input: stereodist::Input, message: stereodist::Message) -> Self {
+        Error::Library(stereodist::Error::Input { input, message })
+    }
+
     pub(crate) fn invalid(what: impl Into<String>, message: impl Into<String>) -> Self {
         Error::Invalid {
             what: what.into(),

@@ -178,6 +178,18 @@ pub enum Input {
     KnownLength,
     /// A point at infinity.
     FarAt,
+    /// A ChArUco board's marker dictionary.
+    Dictionary,
+    /// A calibration target: a chessboard's inner corners or a ChArUco board's squares.
+    Board,
+    /// The side of a ChArUco board's marker.
+    Marker,
+    /// The side of a calibration target's square.
+    Square,
+    /// A list of the calibration pictures' pairs.
+    Pairs,
+    /// Calibration pictures of one camera rather than pairs.
+    Mono,
 }
 
 impl Input {
@@ -207,6 +219,12 @@ impl Input {
             Input::KnownDistance => "known distance".into(),
             Input::KnownLength => "known length".into(),
             Input::FarAt => "point at infinity".into(),
+            Input::Dictionary => "marker dictionary".into(),
+            Input::Board => "board".into(),
+            Input::Marker => "marker side".into(),
+            Input::Square => "square side".into(),
+            Input::Pairs => "list of picture pairs".into(),
+            Input::Mono => "one camera's pictures".into(),
         }
     }
 }
@@ -252,6 +270,12 @@ impl InputNames for CommandLine {
             Input::KnownDistance => "--known-distance".into(),
             Input::KnownLength => "--known-length".into(),
             Input::FarAt => "--far-at".into(),
+            Input::Dictionary => "--dict".into(),
+            Input::Board => "--board".into(),
+            Input::Marker => "--marker".into(),
+            Input::Square => "--square".into(),
+            Input::Pairs => "--pairs".into(),
+            Input::Mono => "--mono".into(),
         }
     }
 
@@ -266,6 +290,7 @@ impl InputNames for CommandLine {
             Input::Layout => "--sbs parallel|cross or --over-under".into(),
             Input::Unit => "`stereodist rig convert FILE --unit 25mm -o rig.toml`".into(),
             Input::PictureSize => "--size WxH".into(),
+            Input::Pairs => "--pairs FILE".into(),
             other => self.name(other),
         }
     }
@@ -314,21 +339,26 @@ impl Message {
             .collect()
     }
 
-    pub(crate) fn new() -> Self {
+    /// An empty message, to build with the methods below (also for the sibling crates'
+    /// errors about inputs, such as calibration's).
+    pub fn new() -> Self {
         Message(Vec::new())
     }
 
-    pub(crate) fn text(mut self, t: impl Into<String>) -> Self {
+    /// Appends words.
+    pub fn text(mut self, t: impl Into<String>) -> Self {
         self.0.push(Part::Text(t.into()));
         self
     }
 
-    pub(crate) fn name(mut self, i: Input) -> Self {
+    /// Appends an input's name.
+    pub fn name(mut self, i: Input) -> Self {
         self.0.push(Part::Name(i));
         self
     }
 
-    pub(crate) fn how(mut self, i: Input) -> Self {
+    /// Appends how to give an input.
+    pub fn how(mut self, i: Input) -> Self {
         self.0.push(Part::How(i));
         self
     }

@@ -273,7 +273,7 @@ fn bad_flags_and_folders_are_one_line_errors() {
             "--square",
             "25mm",
         ],
-        &["no pairs named left*"],
+        &["no pairs named left*", "--pairs FILE", "--mono"],
     );
 }
 
@@ -355,20 +355,81 @@ fn bad_charuco_flags_are_one_line_errors() {
     let with = |extra: &[&'static str]| -> Vec<&'static str> {
         base.iter().copied().chain(extra.iter().copied()).collect()
     };
-    fails(
-        &with(&["--marker", "22mm", "--dict", "5x5_99"]),
-        &["--dict '5x5_99'", "unknown dictionary", "4x4_50", "6x6_250"],
+    // The library names the input; the command line words it as its flag, first.
+    let names_flag = |line: String, flag: &str| {
+        assert!(line.starts_with(&format!("error: {flag}")), "{line}");
+    };
+    names_flag(
+        fails(
+            &with(&["--marker", "22mm", "--dict", "5x5_99"]),
+            &["--dict '5x5_99'", "unknown dictionary", "4x4_50", "6x6_250"],
+        ),
+        "--dict '5x5_99'",
     );
-    fails(
-        &with(&["--marker", "30mm", "--dict", "5x5_100"]),
-        &["--marker", "smaller than the square"],
+    names_flag(
+        fails(
+            &with(&["--marker", "30mm", "--dict", "5x5_100"]),
+            &["--marker", "smaller than the square"],
+        ),
+        "--marker: ",
     );
-    fails(
-        &with(&["--marker", "22", "--dict", "5x5_100"]),
-        &["--marker", "unit"],
+    names_flag(
+        fails(
+            &with(&["--marker", "22", "--dict", "5x5_100"]),
+            &["--marker", "unit"],
+        ),
+        "--marker: ",
     );
-    fails(&with(&["--dict", "5x5_100"]), &["--marker", "22mm"]);
-    fails(&with(&["--marker", "22mm"]), &["--dict", "5x5_100"]);
+    names_flag(
+        fails(&with(&["--dict", "5x5_100"]), &["--marker", "22mm"]),
+        "--marker: ",
+    );
+    names_flag(
+        fails(&with(&["--marker", "22mm"]), &["--dict", "5x5_100"]),
+        "--dict: ",
+    );
+    let squares = |board: &'static str, dict: &'static str| {
+        [
+            "calibrate",
+            "/nonexistent",
+            "--board",
+            board,
+            "--square",
+            "30mm",
+            "--marker",
+            "22mm",
+            "--dict",
+            dict,
+        ]
+    };
+    names_flag(
+        fails(
+            &squares("charuco:1x5", "5x5_100"),
+            &["2 to 100 squares", "1x5"],
+        ),
+        "--board: ",
+    );
+    names_flag(
+        fails(
+            &squares("charuco:20x20", "4x4_50"),
+            &["200 markers", "4x4_50 holds 50"],
+        ),
+        "--dict: ",
+    );
+    names_flag(
+        fails(
+            &[
+                "calibrate",
+                "/nonexistent",
+                "--board",
+                "9x6",
+                "--square",
+                "25",
+            ],
+            &["unit"],
+        ),
+        "--square: ",
+    );
     fails(
         &[
             "calibrate",

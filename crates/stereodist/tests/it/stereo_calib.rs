@@ -490,11 +490,12 @@ fn stereo_calib_bad_opencv_yaml() {
     assert!(msg.contains("unknown stereo calibration format"), "{msg}");
     let middlebury = "cam0=[999.421 0 294.182; 0 999.421 252.932; 0 0 1]\n\
                       cam1=[999.421 0 326.96; 0 999.421 252.932; 0 0 1]\nbaseline=193.001\n";
-    let msg = parse_stereo_calib(middlebury, Path::new("calib.txt"))
-        .unwrap_err()
-        .to_string();
+    let err = parse_stereo_calib(middlebury, Path::new("calib.txt")).unwrap_err();
+    assert_eq!(err.input(), Some(&stereodist::Input::Calib), "{err}");
+    let msg = err.to_string();
     assert!(
-        msg.contains("dataset calibration")
+        msg.starts_with("calib.txt: ")
+            && msg.contains("dataset calibration")
             && msg.contains("--calib reads it")
             && !msg.contains("load_calib"),
         "{msg}"

@@ -25,7 +25,7 @@
 mod dictionaries;
 mod markers;
 
-use crate::error::{Error, Result};
+use crate::error::{Error, Input, Message, Result};
 use crate::image::GrayImage;
 pub use markers::Marker;
 
@@ -85,9 +85,12 @@ impl std::str::FromStr for Dictionary {
         let t = t.strip_prefix("dict_").unwrap_or(&t);
         Dictionary::all().find(|d| d.name() == t).ok_or_else(|| {
             let names: Vec<String> = Dictionary::all().map(|d| d.name()).collect();
-            Error::invalid(
-                format!("--dict '{text}'"),
-                format!("unknown dictionary; expected one of {}", names.join(", ")),
+            Error::input_err(
+                Input::Dictionary,
+                Message::new().name(Input::Dictionary).text(format!(
+                    " '{text}': unknown dictionary; expected one of {}",
+                    names.join(", ")
+                )),
             )
         })
     }
@@ -120,19 +123,21 @@ impl CharucoBoard {
         dictionary: Dictionary,
     ) -> Result<Self> {
         if !(2..=100).contains(&cols) || !(2..=100).contains(&rows) {
-            return Err(Error::invalid(
-                "--board",
-                format!("a ChArUco board needs 2 to 100 squares a side, found {cols}x{rows}"),
+            return Err(Error::input_err(
+                Input::Board,
+                Message::new().name(Input::Board).text(format!(
+                    ": a ChArUco board needs 2 to 100 squares a side, found {cols}x{rows}"
+                )),
             ));
         }
         if !(marker_m > 0.0 && marker_m < square_m) {
-            return Err(Error::invalid(
-                "--marker",
-                format!(
-                    "the marker must be smaller than the square ({:.3} mm), found {:.3} mm",
+            return Err(Error::input_err(
+                Input::Marker,
+                Message::new().name(Input::Marker).text(format!(
+                    ": the marker must be smaller than the square ({:.3} mm), found {:.3} mm",
                     square_m * 1e3,
                     marker_m * 1e3
-                ),
+                )),
             ));
         }
         let b = CharucoBoard {
@@ -143,14 +148,14 @@ impl CharucoBoard {
             dictionary,
         };
         if b.n_markers() > dictionary.markers {
-            return Err(Error::invalid(
-                "--dict",
-                format!(
-                    "a {cols}x{rows} board has {} markers, {} holds {}",
+            return Err(Error::input_err(
+                Input::Dictionary,
+                Message::new().name(Input::Dictionary).text(format!(
+                    ": a {cols}x{rows} board has {} markers, {} holds {}",
                     b.n_markers(),
                     dictionary.name(),
                     dictionary.markers
-                ),
+                )),
             ));
         }
         Ok(b)
@@ -269,14 +274,19 @@ pub fn find_charuco(image: &GrayImage, board: &CharucoBoard) -> Result<CharucoCo
         .collect::<Vec<_>>();
     let (ids, corners) = markers::interpolate_corners(image, board, &markers);
     if ids.len() < MIN_CHARUCO_CORNERS {
-        return Err(Error::invalid(
-            "charuco",
-            format!(
-                "found {} markers of {} and {} chessboard corners (at least {MIN_CHARUCO_CORNERS} needed; check --board, --dict)",
-                markers.len(),
-                board.dictionary.name(),
-                ids.len()
-            ),
+        return Err(Error::input_err(
+            Input::Board,
+            Message::new()
+                .text(format!(
+                    "charuco: found {} markers of {} and {} chessboard corners (at least {MIN_CHARUCO_CORNERS} needed; check ",
+                    markers.len(),
+                    board.dictionary.name(),
+                    ids.len()
+                ))
+                .name(Input::Board)
+                .text(", ")
+                .name(Input::Dictionary)
+                .text(")"),
         ));
     }
     Ok(CharucoCorners {
@@ -395,12 +405,14 @@ mod tests {
             (5, 100, 3)
         );
         assert_eq!(d.codes().len(), 100);
-        let e = "5x5_99".parse::<Dictionary>().unwrap_err().to_string();
+        let err = "5x5_99".parse::<Dictionary>().unwrap_err();
+        assert_eq!(err.input(), Some(&Input::Dictionary));
+        let e = err.describe(&Plain);
         assert!(
-            e.contains("--dict '5x5_99'") && e.contains("6x6_250"),
+            e.starts_with("marker dictionary '5x5_99': unknown") && e.contains("6x6_250"),
             "{e}"
         );
-        assert!(!e.contains('\n'));
+        assert!(!e.contains('\n') && !e.contains("--"), "{e}");
         // OpenCV's DICT_4X4_50 marker 0 (cv2.aruco.Dictionary.getBitsFromByteList).
         let d: Dictionary = "4x4_50".parse().unwrap();
         let row0: Vec<bool> = (0..4).map(|c| d.bit(0, 0, c)).collect();
@@ -410,13 +422,46 @@ mod tests {
     #[test]
     fn a_marker_as_large_as_its_square_is_refused() {
         let d: Dictionary = "4x4_50".parse().unwrap();
-        let e = CharucoBoard::new(7, 5, 0.03, 0.03, d)
-            .unwrap_err()
-            .to_string();
-        assert!(e.contains("--marker") && e.contains("smaller"), "{e}");
-        let e = CharucoBoard::new(20, 20, 0.03, 0.02, d)
-            .unwrap_err()
-            .to_string();
-        assert!(e.contains("--dict") && e.contains("200 markers"), "{e}");
+        let err = CharucoBoard::new(7, 5, 0.03, 0.03, d).unwrap_err();
+        assert_eq!(err.input(), Some(&Input::Marker));
+        let e = err.describe(&Plain);
+        assert!(
+            e.starts_with("marker side: ") && e.contains("smaller"),
+            "{e}"
+        );
+        assert!(!e.contains("--"), "{e}");
+        let err = CharucoBoard::new(20, 20, 0.03, 0.02, d).unwrap_err();
+        assert_eq!(err.input(), Some(&Input::Dictionary));
+        let e = err.describe(&Plain);
+        assert!(e.contains("200 markers") && !e.contains("--"), "{e}");
+        let err = CharucoBoard::new(1, 5, 0.03, 0.02, d).unwrap_err();
+        assert_eq!(err.input(), Some(&Input::Board));
+        let e = err.describe(&Plain);
+        assert!(e.starts_with("board: ") && e.contains("1x5"), "{e}");
+        assert!(!e.contains("--"), "{e}");
+    }
+
+    #[test]
+    fn no_board_names_the_board_and_dictionary_as_inputs() {
+        let d: Dictionary = "5x5_100".parse().unwrap();
+        let b = CharucoBoard::new(7, 5, 0.03, 0.022, d).unwrap();
+        let err = find_charuco(&GrayImage::from_fn(64, 48, |_, _| 128.0), &b).unwrap_err();
+        assert_eq!(err.input(), Some(&Input::Board));
+        let e = err.describe(&Plain);
+        assert!(e.contains("found 0 markers of 5x5_100"), "{e}");
+        assert!(
+            e.contains("check board, marker dictionary") && !e.contains("--"),
+            "{e}"
+        );
+    }
+
+    /// A front end that names inputs in plain words, to see the library's own text
+    /// apart from the command line's flag names.
+    struct Plain;
+
+    impl crate::error::InputNames for Plain {
+        fn name(&self, input: &Input) -> String {
+            input.plain()
+        }
     }
 }

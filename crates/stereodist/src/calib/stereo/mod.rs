@@ -280,10 +280,16 @@ pub fn parse_stereo_calib(text: &str, path: &Path) -> Result<StereoCalibration> 
             path.display().to_string(),
             "a ROS camera_info file describes one camera; give the left and the right file",
         )),
-        None if crate::calib::CalibFormat::detect(text).is_some() => Err(Error::invalid(
-            path.display().to_string(),
-            "a rectified dataset calibration (Middlebury calib.txt or KITTI P2/P3), not a full \
-             stereo calibration: --calib reads it as it is",
+        None if crate::calib::CalibFormat::detect(text).is_some() => Err(Error::input_err(
+            Input::Calib,
+            Message::new()
+                .text(format!(
+                    "{}: a rectified dataset calibration (Middlebury calib.txt or KITTI P2/P3), \
+                     not a full stereo calibration: ",
+                    path.display()
+                ))
+                .name(Input::Calib)
+                .text(" reads it as it is"),
         )),
         None => Err(Error::invalid(
             path.display().to_string(),
