@@ -110,8 +110,8 @@ pub use crate::matching::{
     match_box, match_paper, match_point, Cost, MatchOptions, PointMatch, Status,
 };
 pub use crate::measure::{
-    between, measure_boxes, measure_point, measure_points, measure_points_with_progress,
-    support_overlap, Between, Matched, MeasureOptions, Measurement, Method,
+    between, measure_boxes, measure_point, measure_points, measure_points_with_progress, Between,
+    Matched, MeasureOptions, Measurement, Method,
 };
 pub use crate::output::write_depth_outputs;
 pub use crate::pixel::{CameraPoint, LeftPx, RightPx};
