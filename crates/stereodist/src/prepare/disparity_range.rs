@@ -311,16 +311,23 @@ impl PreparedPair {
 }
 
 /// The range a user gave with one or both ends (the missing end 0, or
-/// [`default_max_disp`](crate::tooling::default_max_disp) of the picture's `width`);
-/// `None` when neither end was given and the range is to be estimated.
+/// [`default_max_disp`] of the picture's `width`); `None` when neither end was given
+/// and the range is to be estimated.
 pub fn given_range(min: Option<i32>, max: Option<i32>, width: usize) -> Option<(i32, i32)> {
     match (min, max) {
         (None, None) => None,
         (min, max) => Some((
             min.unwrap_or(0),
-            max.unwrap_or_else(|| crate::tooling::default_max_disp(width)),
+            max.unwrap_or_else(|| default_max_disp(width)),
         )),
     }
+}
+
+/// The largest disparity searched by default for pictures `width` px wide: 256 px,
+/// capped at half the width (the same default as `stereodist measure`). Every front
+/// end falls back to it.
+pub fn default_max_disp(width: usize) -> i32 {
+    256.min(width as i32 / 2)
 }
 
 #[cfg(test)]

@@ -65,11 +65,7 @@ pub const PAPER_READINGS: [PaperReading; 6] = [
     },
 ];
 
-/// The largest disparity searched by default for pictures `width` px wide: 256 px,
-/// capped at half the width (the same default as `stereodist measure`).
-pub fn default_max_disp(width: usize) -> i32 {
-    256.min(width as i32 / 2)
-}
+pub use crate::prepare::disparity_range::default_max_disp;
 
 /// The options the experiment measures with: `method`'s defaults (for the paper's
 /// method, its [`crate::measure::PAPER_WINDOW`] patch) and [`default_max_disp`].
