@@ -19,6 +19,8 @@ use costs::*;
 pub use paper::match_paper;
 use paper::*;
 pub use support::match_box;
+mod status;
+pub use status::Status;
 
 /// How two windows are compared. All are turned into "lower is better".
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
@@ -61,60 +63,6 @@ impl std::str::FromStr for Cost {
                 "expected sad, ssd, zncc or census",
             )),
         }
-    }
-}
-
-/// Whether a match can be trusted, and if not, why.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
-#[serde(rename_all = "snake_case")]
-pub enum Status {
-    /// Textured, unique, consistent both ways, inside the search range.
-    Ok,
-    /// The window has too little contrast to locate anything.
-    LowTexture,
-    /// A second minimum is nearly as good as the best: a repeated pattern.
-    Ambiguous,
-    /// Matching back from the right picture lands elsewhere: usually an occlusion.
-    Inconsistent,
-    /// The best match sits at the edge of the search range; the true one may lie beyond.
-    OutOfRange,
-    /// The window does not fit in the picture at this point.
-    Border,
-    /// Disparity at or below zero: the point is at infinity or behind the cameras.
-    Infinite,
-}
-
-impl Status {
-    /// The status's name in outputs (`ok`, `occluded`, …).
-    pub fn name(self) -> &'static str {
-        match self {
-            Status::Ok => "ok",
-            Status::LowTexture => "low_texture",
-            Status::Ambiguous => "ambiguous",
-            Status::Inconsistent => "inconsistent",
-            Status::OutOfRange => "out_of_range",
-            Status::Border => "border",
-            Status::Infinite => "infinite",
-        }
-    }
-
-    /// A sentence for people, with what to try next.
-    pub fn explain(self) -> &'static str {
-        match self {
-            Status::Ok => "ok: a unique, consistent match",
-            Status::LowTexture => "low texture: too little detail to match — pick a point with visible detail",
-            Status::Ambiguous => "ambiguous: a repeated pattern — try a larger area or another point",
-            Status::Inconsistent => "inconsistent: matching back lands elsewhere — the point may be hidden in the right picture",
-            Status::OutOfRange => "out of range: the best match is at the edge of the search — widen the disparity range searched",
-            Status::Border => "border: too near the picture's edge for a window",
-            Status::Infinite => "infinite: no measurable disparity — too far away, or the pictures are swapped",
-        }
-    }
-}
-
-impl std::fmt::Display for Status {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.write_str(self.name())
     }
 }
 
@@ -721,23 +669,15 @@ fn match_window(
     };
     let consistent = back.agrees(left, right, d_int, opts);
 
-    let at_edge = best == 0 || best + 1 == n;
-    let ambiguous = unique < limits::MIN_UNIQUENESS || c2 - c1_vertex < limits::ABS_MARGIN;
-    let support = effective_support(&probe.weights);
-    let status = if texture_std < limits::MIN_TEXTURE_STD || support < limits::MIN_SUPPORT_PX {
-        Status::LowTexture
-    } else if at_edge {
-        Status::OutOfRange
-    } else if ambiguous {
-        Status::Ambiguous
-    } else if !consistent || sigma > limits::MAX_SIGMA_PX {
-        // A vague fit on a textured window: the two windows do not show the same thing.
-        Status::Inconsistent
-    } else if disparity <= 0.0 {
-        Status::Infinite
-    } else {
-        Status::Ok
-    };
+    let status = window_status(
+        texture_std,
+        effective_support(&probe.weights),
+        best == 0 || best + 1 == n,
+        unique < limits::MIN_UNIQUENESS || c2 - c1_vertex < limits::ABS_MARGIN,
+        consistent,
+        sigma,
+        disparity,
+    );
     let confidence =
         (quality.clamp(0.0, 1.0) * unique.min(1.0).sqrt() * if consistent { 1.0 } else { 0.25 })
             .clamp(0.0, 1.0);
@@ -757,6 +697,34 @@ fn match_window(
         found,
         weights: probe.weights,
         fit,
+    }
+}
+
+/// A window match's status, the first that applies: too little texture or support,
+/// the best match at the edge of the range, a rival nearly as good, no agreement back
+/// or a vague fit, a disparity at or below zero.
+fn window_status(
+    texture_std: f64,
+    support: f64,
+    at_edge: bool,
+    ambiguous: bool,
+    consistent: bool,
+    sigma: f64,
+    disparity: f64,
+) -> Status {
+    if texture_std < limits::MIN_TEXTURE_STD || support < limits::MIN_SUPPORT_PX {
+        Status::LowTexture
+    } else if at_edge {
+        Status::OutOfRange
+    } else if ambiguous {
+        Status::Ambiguous
+    } else if !consistent || sigma > limits::MAX_SIGMA_PX {
+        // A vague fit on a textured window: the two windows do not show the same thing.
+        Status::Inconsistent
+    } else if disparity <= 0.0 {
+        Status::Infinite
+    } else {
+        Status::Ok
     }
 }
 
