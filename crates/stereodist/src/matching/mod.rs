@@ -19,6 +19,8 @@ use costs::*;
 pub use paper::match_paper;
 use paper::*;
 pub use support::match_box;
+mod status;
+pub use status::Status;
 
 /// How two windows are compared. All are turned into "lower is better".
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
@@ -61,60 +63,6 @@ impl std::str::FromStr for Cost {
                 "expected sad, ssd, zncc or census",
             )),
         }
-    }
-}
-
-/// Whether a match can be trusted, and if not, why.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
-#[serde(rename_all = "snake_case")]
-pub enum Status {
-    /// Textured, unique, consistent both ways, inside the search range.
-    Ok,
-    /// The window has too little contrast to locate anything.
-    LowTexture,
-    /// A second minimum is nearly as good as the best: a repeated pattern.
-    Ambiguous,
-    /// Matching back from the right picture lands elsewhere: usually an occlusion.
-    Inconsistent,
-    /// The best match sits at the edge of the search range; the true one may lie beyond.
-    OutOfRange,
-    /// The window does not fit in the picture at this point.
-    Border,
-    /// Disparity at or below zero: the point is at infinity or behind the cameras.
-    Infinite,
-}
-
-impl Status {
-    /// The status's name in outputs (`ok`, `occluded`, …).
-    pub fn name(self) -> &'static str {
-        match self {
-            Status::Ok => "ok",
-            Status::LowTexture => "low_texture",
-            Status::Ambiguous => "ambiguous",
-            Status::Inconsistent => "inconsistent",
-            Status::OutOfRange => "out_of_range",
-            Status::Border => "border",
-            Status::Infinite => "infinite",
-        }
-    }
-
-    /// A sentence for people, with what to try next.
-    pub fn explain(self) -> &'static str {
-        match self {
-            Status::Ok => "ok: a unique, consistent match",
-            Status::LowTexture => "low texture: too little detail to match — pick a point with visible detail",
-            Status::Ambiguous => "ambiguous: a repeated pattern — try a larger area or another point",
-            Status::Inconsistent => "inconsistent: matching back lands elsewhere — the point may be hidden in the right picture",
-            Status::OutOfRange => "out of range: the best match is at the edge of the search — widen the disparity range searched",
-            Status::Border => "border: too near the picture's edge for a window",
-            Status::Infinite => "infinite: no measurable disparity — too far away, or the pictures are swapped",
-        }
-    }
-}
-
-impl std::fmt::Display for Status {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.write_str(self.name())
     }
 }
 
@@ -315,40 +263,43 @@ pub fn match_point(
     if let Some(w) = opts.window {
         check_window(w)?;
         let mut m = match_window(left, right, x, y, w / 2, opts);
-        if m.status == Status::Ok {
-            widen_for_rival(left, right, x, y, &mut m);
+        if m.found.status == Status::Ok {
+            m.widen_for_rival(left, right, x, y);
         }
-        return Ok(m);
+        return Ok(m.found);
     }
     // A window is taken when its match is ok and the next size up agrees with it
     // (the last size: the one below). A false match that slips through every check
     // at one size seldom lands on the same disparity at another.
     // The sizes are matched in order and only as far as needed: the first confirmed
     // one ends the search.
-    let agree = |a: &PointMatch, b: &PointMatch| match (a.disparity_px, b.disparity_px) {
-        (Some(da), Some(db)) => {
-            b.status != Status::Border && (da - db).abs() <= limits::SCALE_AGREEMENT_PX
-        }
-        _ => false,
-    };
-    let mut results: Vec<PointMatch> = Vec::with_capacity(WINDOW_LADDER.len());
+    let agree =
+        |a: &WindowMatch, b: &WindowMatch| match (a.found.disparity_px, b.found.disparity_px) {
+            (Some(da), Some(db)) => {
+                b.found.status != Status::Border && (da - db).abs() <= limits::SCALE_AGREEMENT_PX
+            }
+            _ => false,
+        };
+    let mut results: Vec<WindowMatch> = Vec::with_capacity(WINDOW_LADDER.len());
     let mut i = 0;
     let usable = loop {
         while results.len() < i + 2
             && results.len() < WINDOW_LADDER.len()
-            && results.last().is_none_or(|m| m.status != Status::Border)
+            && results
+                .last()
+                .is_none_or(|m| m.found.status != Status::Border)
         {
             let w = WINDOW_LADDER[results.len()];
             results.push(match_window(left, right, x, y, w / 2, opts));
         }
         let usable = results
             .iter()
-            .take_while(|m| m.status != Status::Border)
+            .take_while(|m| m.found.status != Status::Border)
             .count();
         if i >= usable {
             break usable;
         }
-        if results[i].status == Status::Ok {
+        if results[i].found.status == Status::Ok {
             let partner = if i + 1 < usable {
                 i + 1
             } else {
@@ -356,8 +307,8 @@ pub fn match_point(
             };
             if partner < usable && agree(&results[i], &results[partner]) {
                 let mut m = results.swap_remove(i);
-                widen_for_rival(left, right, x, y, &mut m);
-                return Ok(m);
+                m.widen_for_rival(left, right, x, y);
+                return Ok(m.found);
             }
         }
         i += 1;
@@ -366,6 +317,7 @@ pub fn match_point(
     let mut best = results
         .iter()
         .take(usable.max(1))
+        .map(|m| &m.found)
         .max_by(|a, b| a.confidence.total_cmp(&b.confidence))
         .cloned()
         .unwrap_or_else(|| PointMatch::border(WINDOW_LADDER[0]));
@@ -378,7 +330,7 @@ pub fn match_point(
     // where some window found too little to match on, or a repeated pattern.
     let plain = results[..usable.max(1).min(results.len())]
         .iter()
-        .any(|m| m.status == Status::LowTexture);
+        .any(|m| m.found.status == Status::LowTexture);
     if best.status == Status::Ambiguous || plain {
         if let Some(m) = crate::matching::support::match_on_surface(left, right, x, y, opts) {
             if m.status == Status::Ok {
@@ -389,26 +341,45 @@ pub fn match_point(
     Ok(best)
 }
 
-/// Widens the sigma of an `ok` window match where the intensity fit has another
-/// minimum nearly as good within a pixel or two: on fine or aliased texture the
-/// residual has ripples a pixel apart, the fit settles in one of them, and its own
-/// sigma, the curvature of that one ripple, knows nothing of the other. The truth lies
-/// in either about as often, so the sigma takes in the distance between them.
-fn widen_for_rival(left: &GrayImage, right: &GrayImage, x: usize, y: usize, m: &mut PointMatch) {
-    let (Some(d), Some(sigma)) = (m.disparity_px, m.disparity_sigma_px) else {
-        return;
-    };
-    let h = m.window / 2;
-    let yr = (y as f64 + m.vertical_offset_px) as usize;
-    let weights = support_weights(left, x, y, h);
-    if let Some(spread) = rival_spread(left, right, x, y, yr, h, d, &weights) {
-        m.disparity_sigma_px = Some(sigma.hypot(limits::RIVAL_SHARE * spread));
+/// One window size's match, with what its sigma may still need: the support weights
+/// and the intensity fit it was found with.
+struct WindowMatch {
+    found: PointMatch,
+    weights: Vec<f32>,
+    fit: Option<ShiftFit>,
+}
+
+impl WindowMatch {
+    fn border(window: usize) -> Self {
+        WindowMatch {
+            found: PointMatch::border(window),
+            weights: Vec::new(),
+            fit: None,
+        }
+    }
+
+    /// Widens the sigma of an `ok` window match where the intensity fit has another
+    /// minimum nearly as good within a pixel or two: on fine or aliased texture the
+    /// residual has ripples a pixel apart, the fit settles in one of them, and its own
+    /// sigma, the curvature of that one ripple, knows nothing of the other. The truth
+    /// lies in either about as often, so the sigma takes in the distance between them.
+    fn widen_for_rival(&mut self, left: &GrayImage, right: &GrayImage, x: usize, y: usize) {
+        let m = &mut self.found;
+        let (Some(d), Some(sigma), Some(here)) = (m.disparity_px, m.disparity_sigma_px, &self.fit)
+        else {
+            return;
+        };
+        let h = m.window / 2;
+        let yr = (y as f64 + m.vertical_offset_px) as usize;
+        if let Some(spread) = rival_spread(left, right, x, y, yr, h, d, here, &self.weights) {
+            m.disparity_sigma_px = Some(sigma.hypot(limits::RIVAL_SHARE * spread));
+        }
     }
 }
 
-/// The distance from `d` to another minimum of the intensity fit started a pixel to
-/// either side, when its residual is at most [`limits::RIVAL_EXCESS`] more than the
-/// one at `d`.
+/// The distance from `here` (the intensity fit that gave `d`) to another minimum of
+/// the fit started a pixel to either side of `d`, when its residual is at most
+/// [`limits::RIVAL_EXCESS`] more than the one at `here`.
 #[allow(clippy::too_many_arguments)]
 fn rival_spread(
     left: &GrayImage,
@@ -418,9 +389,9 @@ fn rival_spread(
     yr: usize,
     h: usize,
     d: f64,
+    here: &ShiftFit,
     weights: &[f32],
 ) -> Option<f64> {
-    let here = fit_shift(left, right, x, y, yr, h, d, weights)?;
     let mut spread: Option<f64> = None;
     for step in [-1.0, 1.0] {
         let Some(f) = fit_shift(left, right, x, y, yr, h, d + step, weights) else {
@@ -460,7 +431,8 @@ pub(crate) fn refine_at(
         if (fit.disparity - d0).abs() > 1.0 {
             return None;
         }
-        let spread = rival_spread(left, right, x, y, y, h, fit.disparity, &weights).unwrap_or(0.0);
+        let spread =
+            rival_spread(left, right, x, y, y, h, fit.disparity, &fit, &weights).unwrap_or(0.0);
         return Some((
             fit.disparity,
             fit.sigma
@@ -637,18 +609,18 @@ fn match_window(
     y: usize,
     h: usize,
     opts: &MatchOptions,
-) -> PointMatch {
+) -> WindowMatch {
     let width = left.width() as i32;
     let height = left.height() as i32;
     let (xi, yi, hi) = (x as i32, y as i32, h as i32);
     let w = 2 * h + 1;
     if xi < hi || xi + hi >= width || yi < hi || yi + hi >= height {
-        return PointMatch::border(w);
+        return WindowMatch::border(w);
     }
     let Some((d_lo, d_hi)) =
         forward_range(xi, hi, width, opts.min_disp, opts.max_disp).filter(|(lo, hi)| hi - lo >= 2)
     else {
-        return PointMatch::border(w);
+        return WindowMatch::border(w);
     };
     // Rows beyond the picture's height are never searched, so this bound loses nothing.
     let vt = opts.vertical_tolerance.min(height as usize) as i32;
@@ -685,7 +657,7 @@ fn match_window(
     let yr = (yi + rs.dy) as usize;
     let coarse = d_int as f64 + frac;
     let fit = fit_shift(left, right, x, y, yr, h, coarse, &probe.weights);
-    let (disparity, sigma, quality) = ShiftFit::refine(fit, coarse, c1, opts.refine);
+    let (disparity, sigma, quality) = ShiftFit::refine(fit.as_ref(), coarse, c1, opts.refine);
     // Back-match from the right window into the left picture, with the right
     // window's own support weights.
     let back = BackMatch {
@@ -697,10 +669,50 @@ fn match_window(
     };
     let consistent = back.agrees(left, right, d_int, opts);
 
-    let at_edge = best == 0 || best + 1 == n;
-    let ambiguous = unique < limits::MIN_UNIQUENESS || c2 - c1_vertex < limits::ABS_MARGIN;
-    let support = effective_support(&probe.weights);
-    let status = if texture_std < limits::MIN_TEXTURE_STD || support < limits::MIN_SUPPORT_PX {
+    let status = window_status(
+        texture_std,
+        effective_support(&probe.weights),
+        best == 0 || best + 1 == n,
+        unique < limits::MIN_UNIQUENESS || c2 - c1_vertex < limits::ABS_MARGIN,
+        consistent,
+        sigma,
+        disparity,
+    );
+    let confidence =
+        (quality.clamp(0.0, 1.0) * unique.min(1.0).sqrt() * if consistent { 1.0 } else { 0.25 })
+            .clamp(0.0, 1.0);
+    let found = PointMatch {
+        status,
+        right: Some(RightPx::new(x as f64 - disparity, yr as f64)),
+        vertical_offset_px: rs.dy as f64,
+        disparity_px: Some(disparity),
+        disparity_sigma_px: Some(sigma),
+        confidence,
+        window: w,
+        curve: rs.curve,
+        curve_min_disp: rs.d_lo,
+        surface: false,
+    };
+    WindowMatch {
+        found,
+        weights: probe.weights,
+        fit,
+    }
+}
+
+/// A window match's status, the first that applies: too little texture or support,
+/// the best match at the edge of the range, a rival nearly as good, no agreement back
+/// or a vague fit, a disparity at or below zero.
+fn window_status(
+    texture_std: f64,
+    support: f64,
+    at_edge: bool,
+    ambiguous: bool,
+    consistent: bool,
+    sigma: f64,
+    disparity: f64,
+) -> Status {
+    if texture_std < limits::MIN_TEXTURE_STD || support < limits::MIN_SUPPORT_PX {
         Status::LowTexture
     } else if at_edge {
         Status::OutOfRange
@@ -713,21 +725,6 @@ fn match_window(
         Status::Infinite
     } else {
         Status::Ok
-    };
-    let confidence =
-        (quality.clamp(0.0, 1.0) * unique.min(1.0).sqrt() * if consistent { 1.0 } else { 0.25 })
-            .clamp(0.0, 1.0);
-    PointMatch {
-        status,
-        right: Some(RightPx::new(x as f64 - disparity, yr as f64)),
-        vertical_offset_px: rs.dy as f64,
-        disparity_px: Some(disparity),
-        disparity_sigma_px: Some(sigma),
-        confidence,
-        window: w,
-        curve: rs.curve,
-        curve_min_disp: rs.d_lo,
-        surface: false,
     }
 }
 
@@ -849,7 +846,7 @@ impl ShiftFit {
     /// one (its disparity taken only with `refine` and within 1 px of the cost curve's
     /// `coarse` one); else the curve's, with σ 0.5 px and the quality of its minimum
     /// cost `c1`.
-    fn refine(fit: Option<ShiftFit>, coarse: f64, c1: f64, refine: bool) -> (f64, f64, f64) {
+    fn refine(fit: Option<&ShiftFit>, coarse: f64, c1: f64, refine: bool) -> (f64, f64, f64) {
         let Some(fit) = fit else {
             return (coarse, 0.5, (1.0 - c1).clamp(0.0, 1.0));
         };
@@ -921,48 +918,146 @@ fn left_moments(left: &GrayImage, x: usize, y: usize, h: usize, weights: &[f32])
     (total, (sl2 - sl * sl / total).max(1e-9))
 }
 
-/// One window row of [`fit_shift`]: the weights, the left grey levels and the
-/// interpolated right row's values and slopes.
+/// The sums behind one Gauss–Newton step of [`fit_shift`]: the normal equations of the
+/// model `g·R + o` in `(d, g, o)` and the weighted sum of squared residuals.
+#[derive(Default)]
+struct ShiftSums {
+    jtr: [f64; 3],
+    /// `jtj[0][0]`, `jtj[0][1]`, `jtj[0][2]`, `jtj[1][1]`, `jtj[1][2]`; `jtj[2][2]` is
+    /// the weights' sum, the same at every step.
+    jtj: [f64; 5],
+    sse: f64,
+}
+
+impl ShiftSums {
+    /// One window sample: weight `k`, left grey level `l`, the interpolated right
+    /// value `rv` and slope `rd`.
+    #[inline(always)]
+    fn add(&mut self, k: f64, l: f64, rv: f64, rd: f64, g: f64, o: f64) {
+        let res = l - (g * rv + o);
+        // ∂(g·R(x − d) + o)/∂(d, g, o)
+        let j0 = -g * rd;
+        let (kj0, krv) = (k * j0, k * rv);
+        self.jtr[0] += kj0 * res;
+        self.jtr[1] += krv * res;
+        self.jtr[2] += k * res;
+        self.jtj[0] += kj0 * j0;
+        self.jtj[1] += kj0 * rv;
+        self.jtj[2] += kj0;
+        self.jtj[3] += krv * rv;
+        self.jtj[4] += krv;
+        self.sse += k * res * res;
+    }
+}
+
+/// One window row of [`fit_shift`]: its weights and left grey levels, and the right
+/// row from one sample before the first tap (`right[u..u + 4]` are the cubic's four
+/// samples for window column `u`).
 struct ShiftRow<'a> {
     ks: &'a [f32],
     left: &'a [f32],
-    value: &'a [f64],
-    slope: &'a [f64],
+    right: &'a [f32],
 }
 
-impl ShiftRow<'_> {
-    /// Adds the row's terms to the normal equations (upper triangle of `jtj`) of the
-    /// model `g·R + o`, and its squared residuals to `sse`, term by term (so the sums
-    /// run in the same order as one loop over the window).
-    #[inline]
-    #[allow(clippy::needless_range_loop)]
-    fn accumulate(
-        &self,
-        g: f64,
-        o: f64,
-        jtj: &mut [[f64; 3]; 3],
-        jtr: &mut [f64; 3],
-        sse: &mut f64,
-    ) {
-        for u in 0..self.ks.len() {
-            let k = self.ks[u] as f64;
-            let l = self.left[u] as f64;
-            let (rv, rd) = (self.value[u], self.slope[u]);
-            let res = l - (g * rv + o);
-            // ∂(g·R(x − d) + o)/∂(d, g, o)
-            let j0 = -g * rd;
-            let (kj0, krv) = (k * j0, k * rv);
-            jtr[0] += kj0 * res;
-            jtr[1] += krv * res;
-            jtr[2] += k * res;
-            jtj[0][0] += kj0 * j0;
-            jtj[0][1] += kj0 * rv;
-            jtj[0][2] += kj0;
-            jtj[1][1] += krv * rv;
-            jtj[1][2] += krv;
-            jtj[2][2] += k;
-            *sse += k * res * res;
+/// Adds every row's samples to the sums, the right picture interpolated with the
+/// cubic taps `cv` (value) and `cd` (slope) shared by the whole window.
+fn shift_sums(rows: &[ShiftRow], cv: [f64; 4], cd: [f64; 4], g: f64, o: f64) -> ShiftSums {
+    #[cfg(target_arch = "x86_64")]
+    if is_x86_feature_detected!("avx2") && is_x86_feature_detected!("fma") {
+        // SAFETY: the CPU has the features the function is compiled for.
+        return unsafe { shift_sums_avx2(rows, cv, cd, g, o) };
+    }
+    let mut s = ShiftSums::default();
+    for row in rows {
+        shift_row_tail(row, 0, cv, cd, g, o, &mut s);
+    }
+    s
+}
+
+/// The samples of `row` from column `from` on, one at a time.
+#[inline(always)]
+fn shift_row_tail(
+    row: &ShiftRow,
+    from: usize,
+    cv: [f64; 4],
+    cd: [f64; 4],
+    g: f64,
+    o: f64,
+    s: &mut ShiftSums,
+) {
+    for u in from..row.ks.len() {
+        let p = &row.right[u..u + 4];
+        let (p0, p1, p2, p3) = (p[0] as f64, p[1] as f64, p[2] as f64, p[3] as f64);
+        let rv = cv[0] * p0 + cv[1] * p1 + cv[2] * p2 + cv[3] * p3;
+        let rd = cd[0] * p0 + cd[1] * p1 + cd[2] * p2 + cd[3] * p3;
+        s.add(row.ks[u] as f64, row.left[u] as f64, rv, rd, g, o);
+    }
+}
+
+/// [`shift_sums`] four columns at a time in AVX registers, each sum in four partial
+/// sums: scalar, the eleven sums wait on each other's additions and the
+/// interpolation is done twice over.
+///
+/// # Safety
+/// The CPU has AVX2 and FMA.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+unsafe fn shift_sums_avx2(
+    rows: &[ShiftRow],
+    cv: [f64; 4],
+    cd: [f64; 4],
+    g: f64,
+    o: f64,
+) -> ShiftSums {
+    use std::arch::x86_64::*;
+    let cvv = cv.map(|c| _mm256_set1_pd(c));
+    let cdv = cd.map(|c| _mm256_set1_pd(c));
+    let (gv, ov, ngv) = (_mm256_set1_pd(g), _mm256_set1_pd(o), _mm256_set1_pd(-g));
+    let mut acc = [_mm256_setzero_pd(); 9];
+    let mut tail = ShiftSums::default();
+    for row in rows {
+        let n = row.ks.len();
+        assert!(row.left.len() >= n && row.right.len() >= n + 3);
+        let whole = n - n % 4;
+        let (kp, lp, rp) = (row.ks.as_ptr(), row.left.as_ptr(), row.right.as_ptr());
+        let mut u = 0;
+        while u < whole {
+            let k = _mm256_cvtps_pd(_mm_loadu_ps(kp.add(u)));
+            let l = _mm256_cvtps_pd(_mm_loadu_ps(lp.add(u)));
+            let p: [__m256d; 4] =
+                std::array::from_fn(|t| _mm256_cvtps_pd(_mm_loadu_ps(rp.add(u + t))));
+            let mut rv = _mm256_mul_pd(cvv[0], p[0]);
+            let mut rd = _mm256_mul_pd(cdv[0], p[0]);
+            for t in 1..4 {
+                rv = _mm256_fmadd_pd(cvv[t], p[t], rv);
+                rd = _mm256_fmadd_pd(cdv[t], p[t], rd);
+            }
+            let res = _mm256_sub_pd(l, _mm256_fmadd_pd(gv, rv, ov));
+            let j0 = _mm256_mul_pd(ngv, rd);
+            let (kj0, krv) = (_mm256_mul_pd(k, j0), _mm256_mul_pd(k, rv));
+            acc[0] = _mm256_fmadd_pd(kj0, res, acc[0]);
+            acc[1] = _mm256_fmadd_pd(krv, res, acc[1]);
+            acc[2] = _mm256_fmadd_pd(k, res, acc[2]);
+            acc[3] = _mm256_fmadd_pd(kj0, j0, acc[3]);
+            acc[4] = _mm256_fmadd_pd(kj0, rv, acc[4]);
+            acc[5] = _mm256_add_pd(acc[5], kj0);
+            acc[6] = _mm256_fmadd_pd(krv, rv, acc[6]);
+            acc[7] = _mm256_add_pd(acc[7], krv);
+            acc[8] = _mm256_fmadd_pd(_mm256_mul_pd(k, res), res, acc[8]);
+            u += 4;
         }
+        shift_row_tail(row, whole, cv, cd, g, o, &mut tail);
+    }
+    let mut t = [0.0f64; 9];
+    for (q, v) in acc.iter().enumerate() {
+        let mut lanes = [0.0f64; 4];
+        _mm256_storeu_pd(lanes.as_mut_ptr(), *v);
+        t[q] = lanes.iter().sum();
+    }
+    ShiftSums {
+        jtr: [t[0] + tail.jtr[0], t[1] + tail.jtr[1], t[2] + tail.jtr[2]],
+        jtj: std::array::from_fn(|q| t[3 + q] + tail.jtj[q]),
+        sse: t[8] + tail.sse,
     }
 }
 
@@ -988,8 +1083,6 @@ fn fit_shift(
     let width = right.width() as f64;
     let mut theta = [d0, 1.0, 0.0];
     let (total, sst) = left_moments(left, x, y, h, weights);
-    let mut rv = vec![0.0f64; w];
-    let mut rd = vec![0.0f64; w];
     let mut last = None;
     for it in 0..6 {
         let [d, g, o] = theta;
@@ -1001,30 +1094,20 @@ fn fit_shift(
         let i0 = start.floor();
         let t = start - i0;
         let i0 = i0 as usize;
+        // Every sample of the window lies the same fraction `t` past a whole pixel, so
+        // the four taps of the cubic (for the value and for the derivative) are shared;
+        // the test above keeps every tap inside the row.
         let (cv, cd) = cubic_taps(t);
-        let mut jtj = [[0.0f64; P]; P];
-        let mut jtr = [0.0f64; P];
-        let mut sse = 0.0;
-        for v in 0..w {
-            let lrow = &left.row(y + v - h)[x - h..=x + h];
-            // Every sample of the window lies the same fraction `t` past a whole pixel,
-            // so the four taps of the cubic (for the value and for the derivative) are
-            // shared; the test above keeps every tap inside the row.
-            let rrow = &right.row(yr + v - h)[i0 - 1..i0 + w + 2];
-            for (u, p) in rrow.windows(4).enumerate().take(w) {
-                let (p0, p1, p2, p3) = (p[0] as f64, p[1] as f64, p[2] as f64, p[3] as f64);
-                rv[u] = cv[0] * p0 + cv[1] * p1 + cv[2] * p2 + cv[3] * p3;
-                rd[u] = cd[0] * p0 + cd[1] * p1 + cd[2] * p2 + cd[3] * p3;
-            }
-            let ks = &weights[v * w..(v + 1) * w];
-            let row = ShiftRow {
-                ks,
-                left: lrow,
-                value: &rv,
-                slope: &rd,
-            };
-            row.accumulate(g, o, &mut jtj, &mut jtr, &mut sse);
-        }
+        let rows: Vec<ShiftRow> = (0..w)
+            .map(|v| ShiftRow {
+                ks: &weights[v * w..(v + 1) * w],
+                left: &left.row(y + v - h)[x - h..=x + h],
+                right: &right.row(yr + v - h)[i0 - 1..i0 + w + 2],
+            })
+            .collect();
+        let sums = shift_sums(&rows, cv, cd, g, o);
+        let (jtr, sse, q) = (sums.jtr, sums.sse, sums.jtj);
+        let mut jtj = [[q[0], q[1], q[2]], [0.0, q[3], q[4]], [0.0, 0.0, total]];
         for a in 0..P {
             for b in 0..a {
                 jtj[a][b] = jtj[b][a];
@@ -1089,317 +1172,4 @@ pub(crate) fn solve<const N: usize>(mut m: [[f64; N]; N], mut r: [f64; N]) -> Op
 }
 
 #[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn census_fast_path_equals_the_definition() {
-        let img = GrayImage::from_fn(20, 12, |x, y| ((x * 37 + y * 91) % 23) as f32);
-        let fast = census_block(&img, 0, 0, 20, 12);
-        let (w, h) = (20isize, 12isize);
-        for y in 0..h {
-            for x in 0..w {
-                let at = |x: isize, y: isize| {
-                    img.get(x.clamp(0, w - 1) as usize, y.clamp(0, h - 1) as usize)
-                };
-                let mut bits = 0u32;
-                for dy in -2..=2 {
-                    for dx in -2..=2 {
-                        if dx != 0 || dy != 0 {
-                            bits = (bits << 1) | (at(x + dx, y + dy) < at(x, y)) as u32;
-                        }
-                    }
-                }
-                assert_eq!(fast[(y * w + x) as usize], bits, "({x}, {y})");
-            }
-        }
-    }
-
-    #[test]
-    fn subpixel_fits_find_the_vertex() {
-        // Parabola through (−1, 4), (0, 1), (1, 2) has its vertex at x = 1/4·... computed by hand:
-        // c(x) = a x² + b x + c0 with a = (4 + 2 − 2)/2 = 2, b = (2 − 4)/2 = −1 → x* = 1/4.
-        assert!((parabola(4.0, 1.0, 2.0) - 0.25).abs() < 1e-12);
-        // V through (−1, 3), (0, 1), (1, 2): slopes ±2, vertex where lines cross: x = 0.25.
-        assert!((equiangular(3.0, 1.0, 2.0) - 0.25).abs() < 1e-12);
-        assert_eq!(parabola(1.0, 1.0, 1.0), 0.0);
-    }
-
-    #[test]
-    fn cubic_interpolates_samples_and_lines() {
-        let row: Vec<f32> = (0..10).map(|i| 3.0 * i as f32 + 1.0).collect();
-        let (v, dv) = cubic(&row, 4.3);
-        assert!((v - (3.0 * 4.3 + 1.0)).abs() < 1e-9, "{v}");
-        assert!((dv - 3.0).abs() < 1e-9);
-        assert_eq!(cubic(&row, 5.0).0, 16.0);
-    }
-
-    #[test]
-    fn second_minimum_skips_the_best_basin() {
-        let c = [5.0, 3.0, 1.0, 3.0, 5.0, 2.0, 5.0];
-        // Vertices: the best at 1 − 0/(8·4) = 1, the second at 2 − 0/(8·6) = 2.
-        assert_eq!(second_minimum(&c, 2), Some((5, 2.0)));
-        assert!((uniqueness(&c, 2) - 0.5).abs() < 1e-12);
-        // An asymmetric minimum's vertex lies below its sample: (4, 1, 2) → 1 − 4/32.
-        assert!((vertex_value(&[4.0, 1.0, 2.0], 1) - 0.875).abs() < 1e-12);
-        let flat = [5.0, 4.0, 1.0, 4.0, 5.0];
-        assert_eq!(second_minimum(&flat, 2), None);
-        assert_eq!(uniqueness(&flat, 2), 1.0);
-    }
-
-    /// A band-limited texture (a sum of sinusoids), so a fractional shift is exact.
-    fn texture(seed: u64) -> impl Fn(f64, f64) -> f32 {
-        let mut state = seed;
-        let mut next = move || {
-            state = state
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            (state >> 11) as f64 / (1u64 << 53) as f64
-        };
-        let waves: Vec<(f64, f64, f64, f64)> = (0..40)
-            .map(|_| {
-                let period = 3.0 + 20.0 * next();
-                let angle = std::f64::consts::PI * next();
-                let amp = 6.0 + 10.0 * next();
-                (
-                    angle.cos() / period,
-                    angle.sin() / period,
-                    amp,
-                    std::f64::consts::TAU * next(),
-                )
-            })
-            .collect();
-        move |x, y| {
-            let v: f64 = waves
-                .iter()
-                .map(|&(fx, fy, a, p)| a * (std::f64::consts::TAU * (fx * x + fy * y) + p).sin())
-                .sum();
-            (128.0 + v * 0.8) as f32
-        }
-    }
-
-    fn shifted_pair(d: f64, dy: f64, gain: f32, seed: u64) -> (GrayImage, GrayImage) {
-        let t = texture(seed);
-        let left = GrayImage::from_fn(200, 80, |x, y| t(x as f64, y as f64));
-        let right = GrayImage::from_fn(200, 80, |x, y| gain * t(x as f64 + d, y as f64 - dy) + 5.0);
-        (left, right)
-    }
-
-    #[test]
-    fn subpixel_shifts_are_found_without_pixel_locking() {
-        let mut errs = Vec::new();
-        for (i, &d) in [10.0, 10.1, 10.25, 10.5, 10.75, 10.9, 23.3, 31.62]
-            .iter()
-            .enumerate()
-        {
-            let (l, r) = shifted_pair(d, 0.0, 1.0, i as u64);
-            for &x in &[80.0, 120.0, 150.0] {
-                let m = match_point(
-                    &l,
-                    &r,
-                    LeftPx::new(x, 40.0),
-                    &MatchOptions {
-                        max_disp: 60,
-                        ..MatchOptions::default()
-                    },
-                )
-                .unwrap();
-                assert_eq!(m.status, Status::Ok, "d = {d}");
-                errs.push(m.disparity_px.unwrap() - d);
-            }
-        }
-        let rms = (errs.iter().map(|e| e * e).sum::<f64>() / errs.len() as f64).sqrt();
-        assert!(rms < 0.02, "rms {rms}, errors {errs:?}");
-    }
-
-    #[test]
-    fn gain_and_vertical_offset_are_handled() {
-        let (l, r) = shifted_pair(17.4, 3.0, 0.7, 9);
-        let m = match_point(
-            &l,
-            &r,
-            LeftPx::new(120.0, 40.0),
-            &MatchOptions {
-                max_disp: 60,
-                ..MatchOptions::default()
-            },
-        )
-        .unwrap();
-        assert_eq!(m.status, Status::Ok);
-        assert_eq!(m.vertical_offset_px, 3.0);
-        assert!(
-            (m.disparity_px.unwrap() - 17.4).abs() < 0.05,
-            "{:?}",
-            m.disparity_px
-        );
-    }
-
-    #[test]
-    fn every_cost_finds_an_integer_shift() {
-        let (l, r) = shifted_pair(12.0, 0.0, 1.0, 3);
-        for cost in [Cost::Sad, Cost::Ssd, Cost::Zncc, Cost::Census] {
-            let opts = MatchOptions {
-                cost,
-                max_disp: 40,
-                window: Some(15),
-                ..MatchOptions::default()
-            };
-            let m = match_point(&l, &r, LeftPx::new(100.0, 40.0), &opts).unwrap();
-            assert!(
-                (m.disparity_px.unwrap() - 12.0).abs() < 0.1,
-                "{cost:?}: {:?}",
-                m.disparity_px
-            );
-        }
-    }
-
-    /// A small deterministic generator for the seeded property loops below.
-    struct Lcg(u64);
-    impl Lcg {
-        fn next(&mut self) -> u64 {
-            self.0 = self
-                .0
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            self.0 >> 33
-        }
-        /// Uniform in `lo..=hi`.
-        fn range(&mut self, lo: i64, hi: i64) -> i64 {
-            lo + (self.next() % (hi - lo + 1) as u64) as i64
-        }
-    }
-
-    /// Every disparity the two ranges admit keeps both windows inside the picture, and
-    /// no admissible disparity is left out, over the whole range of flags.
-    #[test]
-    fn search_ranges_keep_every_window_inside() {
-        let mut g = Lcg(7);
-        for _ in 0..200_000 {
-            let width = g.range(3, 4000) as i32;
-            let h = g.range(0, 60) as i32;
-            let x = g.range(0, width as i64 - 1) as i32;
-            let a = g.range(-(width as i64) + 1, width as i64 - 1) as i32;
-            let b = g.range(-(width as i64) + 1, width as i64 - 1) as i32;
-            let (min_d, max_d) = (a.min(b), a.max(b));
-            let fits = |c: i32| c >= h && c <= width - 1 - h;
-            let want: Vec<i32> = (min_d..=max_d).filter(|&d| fits(x - d)).collect();
-            match forward_range(x, h, width, min_d, max_d) {
-                Some((lo, hi)) => {
-                    assert_eq!(
-                        (want.first().copied(), want.last().copied()),
-                        (Some(lo), Some(hi))
-                    );
-                }
-                None => assert!(want.is_empty(), "{x} {h} {width} {min_d}..{max_d}"),
-            }
-            let want: Vec<i32> = if fits(x) {
-                (min_d..=max_d).filter(|&d| fits(x + d)).collect()
-            } else {
-                Vec::new()
-            };
-            match back_range(x, h, width, min_d, max_d) {
-                Some((lo, hi)) => assert_eq!(
-                    (want.first().copied(), want.last().copied()),
-                    (Some(lo), Some(hi))
-                ),
-                None => assert!(want.is_empty()),
-            }
-        }
-    }
-
-    /// No flag values and no point make the matchers panic: each call either answers
-    /// or refuses the flags with an error.
-    #[test]
-    fn matchers_never_panic_on_any_flags() {
-        let (l, r) = shifted_pair(12.3, 1.0, 0.9, 4);
-        let (w, h) = (l.width() as i64, l.height() as i64);
-        let mut g = Lcg(11);
-        for i in 0..1500 {
-            let p = LeftPx::new(g.range(0, w - 1) as f64, g.range(0, h - 1) as f64);
-            let edge = [-(w - 1), -(w - 2), -1, 0, 1, 2, w - 2, w - 1, w];
-            let pick = |g: &mut Lcg| {
-                if g.next() % 3 == 0 {
-                    edge[g.range(0, edge.len() as i64 - 1) as usize]
-                } else {
-                    g.range(-w, w)
-                }
-            };
-            let (a, b) = (pick(&mut g) as i32, pick(&mut g) as i32);
-            // Windows and tolerances over their whole type, not only useful values.
-            let huge = [
-                MAX_WINDOW - 1,
-                MAX_WINDOW,
-                MAX_WINDOW + 2,
-                u32::MAX as usize + 2,
-                i32::MAX as usize + 1,
-                usize::MAX,
-            ];
-            let window = match g.next() % 5 {
-                0 => None,
-                1 => Some(huge[g.range(0, huge.len() as i64 - 1) as usize]),
-                _ => Some(g.range(0, 120) as usize),
-            };
-            let vertical_tolerance = match g.next() % 6 {
-                0 => huge[g.range(0, huge.len() as i64 - 1) as usize],
-                _ => g.range(0, 12) as usize,
-            };
-            let (a, b) = match g.next() % 10 {
-                0 => (i32::MIN, i32::MAX),
-                1 => (i32::MIN, a),
-                2 => (b, i32::MAX),
-                _ => (a, b),
-            };
-            let cost = [Cost::Zncc, Cost::Sad, Cost::Ssd, Cost::Census][i % 4];
-            let opts = MatchOptions {
-                cost,
-                window,
-                min_disp: a.min(b),
-                max_disp: a.max(b),
-                vertical_tolerance,
-                refine: g.next() % 2 == 0,
-            };
-            let m = match_point(&l, &r, p, &opts);
-            if let Ok(m) = &m {
-                assert!(m.disparity_px.is_none_or(f64::is_finite));
-            }
-            let paper_window = match g.next() % 4 {
-                0 => huge[g.range(0, huge.len() as i64 - 1) as usize],
-                _ => 2 * g.range(0, 30) as usize + 1,
-            };
-            let reach = match g.next() % 4 {
-                0 => huge[g.range(0, huge.len() as i64 - 1) as usize],
-                _ => g.range(0, w) as usize,
-            };
-            let _ = match_paper(&l, &r, p, paper_window, reach);
-        }
-    }
-
-    /// The hostile-input report's case: a negative range near the left edge, where the
-    /// back-match used to read left of the picture.
-    #[test]
-    fn negative_range_near_the_left_edge_answers() {
-        let (l, r) = shifted_pair(-30.0, 0.0, 1.0, 6);
-        for x in [4.0, 10.0, 20.0, 40.0, 60.0, 100.0] {
-            let opts = MatchOptions {
-                min_disp: -150,
-                max_disp: 0,
-                ..MatchOptions::default()
-            };
-            let m = match_point(&l, &r, LeftPx::new(x, 40.0), &opts).unwrap();
-            if m.status == Status::Ok {
-                assert!((m.disparity_px.unwrap() + 30.0).abs() < 0.1, "{m:?}");
-            }
-        }
-    }
-
-    #[test]
-    fn paper_method_gives_integer_disparity_by_eq9() {
-        let (l, r) = shifted_pair(14.0, 0.0, 1.0, 5);
-        let m = match_paper(&l, &r, LeftPx::new(100.0, 40.0), 11, 30).unwrap();
-        assert_eq!(m.disparity_px, Some(14.0));
-        assert_eq!(m.right.unwrap().x, 86.0);
-        // Curve index of disparity 14 is the minimum.
-        let i = (14 - m.curve_min_disp) as usize;
-        assert_eq!(argmin(&m.curve), i);
-    }
-}
+mod tests;
