@@ -22,16 +22,20 @@ pub(crate) const OUTSIDE_COST: u8 = 24;
 
 /// Grey levels rounded to bytes: the datasets are 8-bit and census compares only order.
 pub(crate) fn to_u8(img: &GrayImage) -> Vec<u8> {
-    img.as_slice()
-        .iter()
-        .map(|&v| {
-            if v.is_nan() {
-                0
-            } else {
-                v.round().clamp(0.0, 255.0) as u8
-            }
-        })
-        .collect()
+    let src = img.as_slice();
+    let mut out = vec![0u8; src.len()];
+    out.par_chunks_mut(1 << 16)
+        .zip(src.par_chunks(1 << 16))
+        .for_each(|(o, s)| to_u8_chunk(s, o));
+    out
+}
+
+simd_fn! {
+    fn to_u8_chunk(src: &[f32], out: &mut [u8]) {
+        for (o, &v) in out.iter_mut().zip(src) {
+            *o = if v.is_nan() { 0 } else { v.round().clamp(0.0, 255.0) as u8 };
+        }
+    }
 }
 
 /// Census half-window: 9 wide, 7 high (62 bits plus the centre).

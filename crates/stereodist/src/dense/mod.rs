@@ -550,8 +550,7 @@ impl DenseMatcher {
         }
         opts.validate(w)?;
         let plan = opts.memory_plan(w, h)?;
-        let l8 = cost::to_u8(left);
-        let r8 = cost::to_u8(right);
+        let (l8, r8) = rayon::join(|| cost::to_u8(left), || cost::to_u8(right));
         let mut raw = match opts.method {
             DenseMethod::Sgm => sgm::run(
                 opts.cost,

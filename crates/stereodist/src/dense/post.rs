@@ -4,6 +4,7 @@
 
 use super::simd::{lanes_fn, simd_fn, Lanes, LANES};
 use super::{DenseOptions, DisparityMap};
+use rayon::prelude::*;
 
 /// The winner-takes-all settings, copied out of [`DenseOptions`].
 pub(crate) struct WtaParams {
@@ -170,16 +171,24 @@ lanes_fn! {
 }
 
 /// The clean-up common to both methods: median, speckle filter, the surface fill,
-/// then the optional background fill. `img`: the left picture's grey bytes.
+/// then the optional background fill. `img`: the left picture's grey bytes. The plain
+/// surfaces depend on the picture alone, so they are found while the median and the
+/// speckle filter run.
 pub(crate) fn finish(map: &mut DisparityMap, img: &[u8], opts: &DenseOptions) {
-    if opts.median {
-        median3(map);
-    }
-    if opts.speckle_size > 0 {
-        filter_speckles(map, opts.speckle_size, opts.speckle_range);
-    }
-    if opts.fill_surfaces {
-        fill_surfaces(map, img);
+    let (w, h) = (map.width, map.height);
+    let (_, surfaces) = rayon::join(
+        || {
+            if opts.median {
+                median3(map);
+            }
+            if opts.speckle_size > 0 {
+                filter_speckles(map, opts.speckle_size, opts.speckle_range);
+            }
+        },
+        || opts.fill_surfaces.then(|| plain_surfaces(img, w, h)),
+    );
+    if let Some(surfaces) = surfaces {
+        fill_surfaces(map, &surfaces);
     }
     if opts.fill {
         fill_rows(&mut map.data, map.width);
@@ -206,23 +215,28 @@ pub(crate) fn median3(map: &mut DisparityMap) {
         return;
     }
     let src = map.data.clone();
-    let mut lo = vec![0f32; w + 2];
-    let mut mid = vec![0f32; w + 2];
-    let mut hi = vec![0f32; w + 2];
-    let mut out = vec![0f32; w];
-    for y in 0..h {
-        let r = |dy: i64| {
-            let yy = (y as i64 + dy).clamp(0, h as i64 - 1) as usize;
-            &src[yy * w..(yy + 1) * w]
-        };
-        median_row(r(-1), r(0), r(1), &mut lo, &mut mid, &mut hi, &mut out);
-        let row = &mut map.data[y * w..(y + 1) * w];
-        for (d, &m) in row.iter_mut().zip(&out) {
-            if d.is_finite() && m.is_finite() {
-                *d = m;
+    map.data.par_chunks_mut(w).enumerate().for_each_init(
+        || {
+            [
+                vec![0f32; w + 2],
+                vec![0f32; w + 2],
+                vec![0f32; w + 2],
+                vec![0f32; w],
+            ]
+        },
+        |[lo, mid, hi, out], (y, row)| {
+            let r = |dy: i64| {
+                let yy = (y as i64 + dy).clamp(0, h as i64 - 1) as usize;
+                &src[yy * w..(yy + 1) * w]
+            };
+            median_row(r(-1), r(0), r(1), lo, mid, hi, out);
+            for (d, &m) in row.iter_mut().zip(&*out) {
+                if d.is_finite() && m.is_finite() {
+                    *d = m;
+                }
             }
-        }
-    }
+        },
+    );
 }
 
 simd_fn! {
@@ -256,52 +270,106 @@ simd_fn! {
 
 /// Makes invalid every 4-connected region (neighbours within `range` px of each
 /// other) smaller than `min_size` pixels, as OpenCV's `filterSpeckles`.
+///
+/// Union–find in one scan per band of rows, the bands in parallel, then joined across
+/// their boundaries: the same regions as a flood fill, without its serial walk.
 pub(crate) fn filter_speckles(map: &mut DisparityMap, min_size: usize, range: f32) {
     let (w, h) = (map.width, map.height);
-    let data = &mut map.data;
-    let mut label = vec![0u32; w * h];
-    let mut stack: Vec<u32> = Vec::new();
-    let mut members: Vec<u32> = Vec::new();
-    let mut next = 0u32;
-    for start in 0..w * h {
-        if label[start] != 0 || !data[start].is_finite() {
-            continue;
-        }
-        next += 1;
-        label[start] = next;
-        stack.push(start as u32);
-        members.clear();
-        while let Some(i) = stack.pop() {
-            let i = i as usize;
-            members.push(i as u32);
-            let d = data[i];
-            let (x, y) = (i % w, i / w);
-            let mut visit = |j: usize| {
-                if label[j] == 0 && data[j].is_finite() && (data[j] - d).abs() <= range {
-                    label[j] = next;
-                    stack.push(j as u32);
+    if w == 0 || h == 0 || w * h > u32::MAX as usize {
+        return;
+    }
+    // `parent[i]`: a pixel of the same region, `i` itself at its root; `NONE` for the
+    // invalid ones. `size`: pixels of the region, held at its root.
+    let mut parent = vec![NONE; w * h];
+    let mut size = vec![0u32; w * h];
+    let data = &map.data;
+    let joins = |a: usize, b: usize| {
+        data[a].is_finite() && data[b].is_finite() && (data[a] - data[b]).abs() <= range
+    };
+    let band = h.div_ceil(rayon::current_num_threads()).max(32) * w;
+    parent
+        .par_chunks_mut(band)
+        .zip(size.par_chunks_mut(band))
+        .enumerate()
+        .for_each(|(k, (parent, size))| {
+            let base = k * band;
+            for i in (0..parent.len()).step_by(w) {
+                for x in 0..w {
+                    let g = base + i + x;
+                    if !data[g].is_finite() {
+                        continue;
+                    }
+                    parent[i + x] = g as u32;
+                    size[i + x] = 1;
+                    if x > 0 && joins(g, g - 1) {
+                        union(parent, size, base, g, g - 1);
+                    }
+                    if i > 0 && joins(g, g - w) {
+                        union(parent, size, base, g, g - w);
+                    }
                 }
-            };
-            if x > 0 {
-                visit(i - 1);
             }
-            if x + 1 < w {
-                visit(i + 1);
-            }
-            if y > 0 {
-                visit(i - w);
-            }
-            if y + 1 < h {
-                visit(i + w);
-            }
-        }
-        if members.len() < min_size {
-            for &i in &members {
-                data[i as usize] = f32::INFINITY;
-                map.confidence[i as usize] = 0.0;
+        });
+    for y in (band / w..h).step_by(band / w) {
+        for x in 0..w {
+            let g = y * w + x;
+            if joins(g, g - w) {
+                union(&mut parent, &mut size, 0, g, g - w);
             }
         }
     }
+    let (parent, size) = (&parent, &size);
+    map.data
+        .par_chunks_mut(w)
+        .zip(map.confidence.par_chunks_mut(w))
+        .enumerate()
+        .for_each(|(y, (d, c))| {
+            for x in 0..w {
+                let g = y * w + x;
+                if parent[g] != NONE && (size[root(parent, g) as usize] as usize) < min_size {
+                    d[x] = f32::INFINITY;
+                    c[x] = 0.0;
+                }
+            }
+        });
+}
+
+/// No region: an invalid pixel in [`filter_speckles`].
+const NONE: u32 = u32::MAX;
+
+/// The root of pixel `g`'s region; `parent` is left as it is.
+#[inline]
+fn root(parent: &[u32], mut g: usize) -> u32 {
+    while parent[g] as usize != g {
+        g = parent[g] as usize;
+    }
+    g as u32
+}
+
+/// Joins the regions of the pixels `a` and `b` (global indices; `parent` and `size`
+/// begin at pixel `base`), the smaller under the larger, halving the paths walked.
+#[inline]
+fn union(parent: &mut [u32], size: &mut [u32], base: usize, a: usize, b: usize) {
+    let find = |parent: &mut [u32], mut g: usize| loop {
+        let p = parent[g - base] as usize;
+        if p == g {
+            return g;
+        }
+        let gp = parent[p - base];
+        parent[g - base] = gp;
+        g = gp as usize;
+    };
+    let (ra, rb) = (find(parent, a), find(parent, b));
+    if ra == rb {
+        return;
+    }
+    let (big, small) = if size[ra - base] >= size[rb - base] {
+        (ra, rb)
+    } else {
+        (rb, ra)
+    };
+    parent[small - base] = big as u32;
+    size[big - base] += size[small - base];
 }
 
 /// A pixel is plain when the grey levels of its 3×3 neighbourhood span at most this
@@ -329,68 +397,29 @@ const RIM_TOL_PX: f64 = 1.0;
 /// value is missing or more than [`RIM_TOL_PX`] off. Everything else — occlusions,
 /// textured mismatches, plain areas open to the border (sky) or between two depths
 /// — is left as it was. Filled pixels have confidence 0.
-pub(crate) fn fill_surfaces(map: &mut DisparityMap, img: &[u8]) {
-    let (w, h) = (map.width, map.height);
-    if img.len() != w * h || w < 3 || h < 3 {
-        return;
-    }
-    let plain = plain_pixels(img, w, h);
-    let mut seen = vec![false; w * h];
-    let mut region: Vec<u32> = Vec::new();
+///
+/// The regions come from [`plain_surfaces`], which needs only the picture.
+pub(crate) fn fill_surfaces(map: &mut DisparityMap, surfaces: &[Surface]) {
+    let w = map.width;
     let mut rim: Vec<u32> = Vec::new();
-    let mut stack: Vec<u32> = Vec::new();
-    for start in 0..w * h {
-        if seen[start] || !plain[start] {
-            continue;
-        }
-        region.clear();
+    for s in surfaces {
         rim.clear();
-        let mut open = false;
-        seen[start] = true;
-        stack.push(start as u32);
-        while let Some(i) = stack.pop() {
-            let i = i as usize;
-            region.push(i as u32);
-            let (x, y) = (i % w, i / w);
-            if x <= 1 || y <= 1 || x + 2 >= w || y + 2 >= h {
-                open = true;
-            }
-            let v = img[i];
-            let mut look = |j: usize| {
-                if plain[j] && img[j].abs_diff(v) <= PLAIN_STEP {
-                    if !seen[j] {
-                        seen[j] = true;
-                        stack.push(j as u32);
-                    }
-                } else if !plain[j] && map.data[j].is_finite() {
-                    rim.push(j as u32);
-                }
-            };
-            if x > 0 {
-                look(i - 1);
-            }
-            if x + 1 < w {
-                look(i + 1);
-            }
-            if y > 0 {
-                look(i - w);
-            }
-            if y + 1 < h {
-                look(i + w);
-            }
-        }
-        if open || region.len() < PLAIN_MIN_PX || rim.len() < 12 {
+        rim.extend(
+            s.rim
+                .iter()
+                .copied()
+                .filter(|&j| map.data[j as usize].is_finite()),
+        );
+        if rim.len() < 12 {
             continue;
         }
-        rim.sort_unstable();
         rim.dedup();
         let Some(plane) = rim_plane(&rim, &map.data, w) else {
             continue;
         };
-        let at = |p: &[f64; 3], i: usize| p[0] * (i % w) as f64 + p[1] * (i / w) as f64 + p[2];
-        for &i in &region {
-            let i = i as usize;
-            let d = at(&plane, i);
+        for &(x, y) in &s.px {
+            let i = y as usize * w + x as usize;
+            let d = plane[0] * x as f64 + plane[1] * y as f64 + plane[2];
             if !map.data[i].is_finite() || (map.data[i] as f64 - d).abs() > RIM_TOL_PX {
                 map.data[i] = d as f32;
                 map.confidence[i] = 0.0;
@@ -399,23 +428,111 @@ pub(crate) fn fill_surfaces(map: &mut DisparityMap, img: &[u8]) {
     }
 }
 
-/// Plain pixels: those whose 3×3 neighbourhood spans at most [`PLAIN_RANGE`] grey
-/// levels (the picture's border is never plain).
-fn plain_pixels(img: &[u8], w: usize, h: usize) -> Vec<bool> {
-    let mut plain = vec![false; w * h];
-    for y in 1..h - 1 {
-        for x in 1..w - 1 {
-            let (mut lo, mut hi) = (255u8, 0u8);
-            for yy in y - 1..=y + 1 {
-                for &v in &img[yy * w + x - 1..yy * w + x + 2] {
-                    lo = lo.min(v);
-                    hi = hi.max(v);
+/// A plain region of [`fill_surfaces`] that is closed off from the picture's border
+/// and large enough, found from the picture alone.
+pub(crate) struct Surface {
+    /// Its pixels, `(x, y)`.
+    px: Vec<(u32, u32)>,
+    /// The indices of its non-plain 4-neighbours, once for each member beside one
+    /// (the count of the valid ones decides whether the rim is enough), sorted.
+    rim: Vec<u32>,
+}
+
+/// The regions [`fill_surfaces`] may fill in a `w × h` picture.
+pub(crate) fn plain_surfaces(img: &[u8], w: usize, h: usize) -> Vec<Surface> {
+    const NOT_PLAIN: u8 = 0;
+    const REACHED: u8 = 2;
+    if img.len() != w * h || w < 3 || h < 3 {
+        return Vec::new();
+    }
+    let mut state = plain_pixels(img, w, h);
+    let mut surfaces = Vec::new();
+    let mut region: Vec<(u32, u32)> = Vec::new();
+    let mut rim: Vec<u32> = Vec::new();
+    // Coordinates travel with the pixels: a division per pixel would cost more than
+    // the rest of the walk.
+    let mut stack: Vec<(u32, u32)> = Vec::new();
+    for y0 in 1..h - 1 {
+        for x0 in 1..w - 1 {
+            let start = y0 * w + x0;
+            if state[start] != 1 {
+                continue;
+            }
+            region.clear();
+            rim.clear();
+            let mut open = false;
+            state[start] = REACHED;
+            stack.push((x0 as u32, y0 as u32));
+            while let Some((x, y)) = stack.pop() {
+                region.push((x, y));
+                let (x, y) = (x as usize, y as usize);
+                let i = y * w + x;
+                if x <= 1 || y <= 1 || x + 2 >= w || y + 2 >= h {
+                    open = true;
+                }
+                let v = img[i];
+                // Plain pixels are never on the border: all four neighbours exist.
+                for (j, xj, yj) in [
+                    (i - 1, x - 1, y),
+                    (i + 1, x + 1, y),
+                    (i - w, x, y - 1),
+                    (i + w, x, y + 1),
+                ] {
+                    match state[j] {
+                        NOT_PLAIN => rim.push(j as u32),
+                        1 if img[j].abs_diff(v) <= PLAIN_STEP => {
+                            state[j] = REACHED;
+                            stack.push((xj as u32, yj as u32));
+                        }
+                        _ => {}
+                    }
                 }
             }
-            plain[y * w + x] = hi - lo <= PLAIN_RANGE;
+            if open || region.len() < PLAIN_MIN_PX || rim.len() < 12 {
+                continue;
+            }
+            rim.sort_unstable();
+            surfaces.push(Surface {
+                px: region.clone(),
+                rim: rim.clone(),
+            });
         }
     }
+    surfaces
+}
+
+/// 1 at the plain pixels, those whose 3×3 neighbourhood spans at most
+/// [`PLAIN_RANGE`] grey levels, 0 elsewhere (the picture's border is never plain).
+fn plain_pixels(img: &[u8], w: usize, h: usize) -> Vec<u8> {
+    let mut plain = vec![0u8; w * h];
+    plain[w..(h - 1) * w]
+        .par_chunks_mut(w)
+        .enumerate()
+        .for_each_init(
+            || (vec![0u8; w], vec![0u8; w]),
+            |(lo, hi), (k, out)| {
+                let row = |y: usize| &img[y * w..(y + 1) * w];
+                plain_row(row(k), row(k + 1), row(k + 2), lo, hi, out);
+            },
+        );
     plain
+}
+
+simd_fn! {
+    /// One row of [`plain_pixels`] from the rows above, at and below it: the column
+    /// ranges first, then three columns at a time.
+    fn plain_row(a: &[u8], b: &[u8], c: &[u8], lo: &mut [u8], hi: &mut [u8], out: &mut [u8]) {
+        for ((((l, u), &p), &q), &r) in lo.iter_mut().zip(hi.iter_mut()).zip(a).zip(b).zip(c) {
+            *l = p.min(q).min(r);
+            *u = p.max(q).max(r);
+        }
+        let w = out.len();
+        let lows = lo[..w - 2].iter().zip(&lo[1..w - 1]).zip(&lo[2..]);
+        let highs = hi[..w - 2].iter().zip(&hi[1..w - 1]).zip(&hi[2..]);
+        for (o, (((&l0, &l1), &l2), ((&u0, &u1), &u2))) in out[1..w - 1].iter_mut().zip(lows.zip(highs)) {
+            *o = (u0.max(u1).max(u2) - l0.min(l1).min(l2) <= PLAIN_RANGE) as u8;
+        }
+    }
 }
 
 /// The plane of a region's valid rim, fitted to all of it and refitted twice to its
@@ -588,6 +705,93 @@ mod tests {
                     .collect();
                 v.sort_by(f32::total_cmp);
                 assert_eq!(map.get(x, y), v[4], "({x}, {y})");
+            }
+        }
+    }
+
+    /// Speckle regions by a plain flood fill, for comparison.
+    fn speckles_by_flood(data: &[f32], w: usize, min_size: usize, range: f32) -> Vec<bool> {
+        let h = data.len() / w;
+        let mut seen = vec![false; w * h];
+        let mut removed = vec![false; w * h];
+        for start in 0..w * h {
+            if seen[start] || !data[start].is_finite() {
+                continue;
+            }
+            seen[start] = true;
+            let (mut stack, mut members) = (vec![start], Vec::new());
+            while let Some(i) = stack.pop() {
+                members.push(i);
+                let (x, y) = (i % w, i / w);
+                let mut nb = Vec::new();
+                if x > 0 {
+                    nb.push(i - 1);
+                }
+                if x + 1 < w {
+                    nb.push(i + 1);
+                }
+                if y > 0 {
+                    nb.push(i - w);
+                }
+                if y + 1 < h {
+                    nb.push(i + w);
+                }
+                for j in nb {
+                    if !seen[j] && data[j].is_finite() && (data[j] - data[i]).abs() <= range {
+                        seen[j] = true;
+                        stack.push(j);
+                    }
+                }
+            }
+            if members.len() < min_size {
+                for i in members {
+                    removed[i] = true;
+                }
+            }
+        }
+        removed
+    }
+
+    #[test]
+    fn speckle_regions_match_a_flood_fill_across_bands() {
+        // Tall enough for several bands of rows, with regions crossing their borders.
+        for (w, h, seed, holes) in [(37, 150, 5u32, 7), (64, 97, 11, 3), (5, 300, 2, 4)] {
+            let mut s = seed;
+            let mut rnd = || {
+                s = s.wrapping_mul(1103515245).wrapping_add(12345);
+                s >> 16
+            };
+            let data: Vec<f32> = (0..w * h)
+                .map(|i| {
+                    let (x, y) = ((i % w) as f32, (i / w) as f32);
+                    if rnd() % holes == 0 {
+                        f32::INFINITY
+                    } else {
+                        // Slanted patches with jumps and noise: regions of many sizes.
+                        ((x / 9.0).floor() * 3.0 + (y / 13.0).floor() * 5.0) % 17.0
+                            + (rnd() % 3) as f32 * 0.4
+                    }
+                })
+                .collect();
+            let want = speckles_by_flood(&data, w, 40, 1.0);
+            let mut map = DisparityMap {
+                width: w,
+                height: h,
+                data: data.clone(),
+                confidence: vec![1.0; w * h],
+            };
+            filter_speckles(&mut map, 40, 1.0);
+            let removed = want.iter().filter(|&&r| r).count();
+            assert!(removed > 100 && removed < w * h / 2, "{w}x{h}: {removed} removed");
+            for i in 0..w * h {
+                assert_eq!(
+                    map.data[i].is_infinite(),
+                    !data[i].is_finite() || want[i],
+                    "{w}x{h} px {i}"
+                );
+                if want[i] {
+                    assert_eq!(map.confidence[i], 0.0);
+                }
             }
         }
     }
