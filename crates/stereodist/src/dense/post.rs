@@ -275,13 +275,12 @@ simd_fn! {
 /// their boundaries: the same regions as a flood fill, without its serial walk.
 pub(crate) fn filter_speckles(map: &mut DisparityMap, min_size: usize, range: f32) {
     let (w, h) = (map.width, map.height);
-    if w == 0 || h == 0 || w * h > u32::MAX as usize {
+    if w == 0 || h == 0 || w * h >= ROOT as usize {
         return;
     }
-    // `parent[i]`: a pixel of the same region, `i` itself at its root; `NONE` for the
-    // invalid ones. `size`: pixels of the region, held at its root.
-    let mut parent = vec![NONE; w * h];
-    let mut size = vec![0u32; w * h];
+    // `parent[i]`: another pixel of the same region, or at its root `ROOT | size`
+    // (`ROOT` alone, size 0, at the invalid pixels).
+    let mut parent = vec![0u32; w * h];
     let data = &map.data;
     let joins = |a: usize, b: usize| {
         data[a].is_finite() && data[b].is_finite() && (data[a] - data[b]).abs() <= range
@@ -289,23 +288,26 @@ pub(crate) fn filter_speckles(map: &mut DisparityMap, min_size: usize, range: f3
     let band = h.div_ceil(rayon::current_num_threads()).max(32) * w;
     parent
         .par_chunks_mut(band)
-        .zip(size.par_chunks_mut(band))
         .enumerate()
-        .for_each(|(k, (parent, size))| {
+        .for_each(|(k, parent)| {
             let base = k * band;
             for i in (0..parent.len()).step_by(w) {
                 for x in 0..w {
                     let g = base + i + x;
                     if !data[g].is_finite() {
+                        parent[i + x] = ROOT;
                         continue;
                     }
-                    parent[i + x] = g as u32;
-                    size[i + x] = 1;
+                    // Most pixels join their left neighbour's region: no union needed.
                     if x > 0 && joins(g, g - 1) {
-                        union(parent, size, base, g, g - 1);
+                        let r = find(parent, base, g - 1);
+                        parent[i + x] = r as u32;
+                        parent[r - base] += 1;
+                    } else {
+                        parent[i + x] = ROOT | 1;
                     }
                     if i > 0 && joins(g, g - w) {
-                        union(parent, size, base, g, g - w);
+                        union(parent, base, g, g - w);
                     }
                 }
             }
@@ -314,19 +316,25 @@ pub(crate) fn filter_speckles(map: &mut DisparityMap, min_size: usize, range: f3
         for x in 0..w {
             let g = y * w + x;
             if joins(g, g - w) {
-                union(&mut parent, &mut size, 0, g, g - w);
+                union(&mut parent, 0, g, g - w);
             }
         }
     }
-    let (parent, size) = (&parent, &size);
+    let parent = &parent;
     map.data
         .par_chunks_mut(w)
         .zip(map.confidence.par_chunks_mut(w))
         .enumerate()
         .for_each(|(y, (d, c))| {
             for x in 0..w {
-                let g = y * w + x;
-                if parent[g] != NONE && (size[root(parent, g) as usize] as usize) < min_size {
+                if !d[x].is_finite() {
+                    continue;
+                }
+                let mut r = y * w + x;
+                while parent[r] & ROOT == 0 {
+                    r = parent[r] as usize;
+                }
+                if ((parent[r] & !ROOT) as usize) < min_size {
                     d[x] = f32::INFINITY;
                     c[x] = 0.0;
                 }
@@ -334,42 +342,38 @@ pub(crate) fn filter_speckles(map: &mut DisparityMap, min_size: usize, range: f3
         });
 }
 
-/// No region: an invalid pixel in [`filter_speckles`].
-const NONE: u32 = u32::MAX;
+/// The flag of a region's root in [`filter_speckles`]'s `parent`.
+const ROOT: u32 = 1 << 31;
 
-/// The root of pixel `g`'s region; `parent` is left as it is.
-#[inline]
-fn root(parent: &[u32], mut g: usize) -> u32 {
-    while parent[g] as usize != g {
-        g = parent[g] as usize;
-    }
-    g as u32
-}
-
-/// Joins the regions of the pixels `a` and `b` (global indices; `parent` and `size`
-/// begin at pixel `base`), the smaller under the larger, halving the paths walked.
-#[inline]
-fn union(parent: &mut [u32], size: &mut [u32], base: usize, a: usize, b: usize) {
-    let find = |parent: &mut [u32], mut g: usize| loop {
-        let p = parent[g - base] as usize;
-        if p == g {
+/// The root of pixel `g`'s region (global indices; `parent` begins at pixel `base`),
+/// halving the path walked.
+#[inline(always)]
+fn find(parent: &mut [u32], base: usize, mut g: usize) -> usize {
+    loop {
+        let p = parent[g - base];
+        if p & ROOT != 0 {
             return g;
         }
-        let gp = parent[p - base];
+        let gp = parent[p as usize - base];
+        if gp & ROOT != 0 {
+            return p as usize;
+        }
         parent[g - base] = gp;
         g = gp as usize;
-    };
-    let (ra, rb) = (find(parent, a), find(parent, b));
+    }
+}
+
+/// Joins the regions of the pixels `a` and `b`, the smaller under the larger.
+#[inline(always)]
+fn union(parent: &mut [u32], base: usize, a: usize, b: usize) {
+    let (ra, rb) = (find(parent, base, a), find(parent, base, b));
     if ra == rb {
         return;
     }
-    let (big, small) = if size[ra - base] >= size[rb - base] {
-        (ra, rb)
-    } else {
-        (rb, ra)
-    };
+    let (sa, sb) = (parent[ra - base] & !ROOT, parent[rb - base] & !ROOT);
+    let (big, small) = if sa >= sb { (ra, rb) } else { (rb, ra) };
+    parent[big - base] = ROOT | (sa + sb);
     parent[small - base] = big as u32;
-    size[big - base] += size[small - base];
 }
 
 /// A pixel is plain when the grey levels of its 3×3 neighbourhood span at most this
@@ -782,7 +786,10 @@ mod tests {
             };
             filter_speckles(&mut map, 40, 1.0);
             let removed = want.iter().filter(|&&r| r).count();
-            assert!(removed > 100 && removed < w * h / 2, "{w}x{h}: {removed} removed");
+            assert!(
+                removed > 100 && removed < w * h / 2,
+                "{w}x{h}: {removed} removed"
+            );
             for i in 0..w * h {
                 assert_eq!(
                     map.data[i].is_infinite(),

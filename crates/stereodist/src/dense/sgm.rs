@@ -324,40 +324,36 @@ fn pixel<L: Lanes, const N: usize>(
             .min(h_same.shift_up(h_before).adds(p1))
             .min(h_same.shift_down(h_after).adds(p1))
             .min(h_lim);
-        let l = cv.adds(v.sub(h_pm));
-        l.store(h, o);
+        let lh = cv.adds(v.sub(h_pm));
+        lh.store(h, o);
         h_before = h_same;
         h_same = h_after;
-        m[3] = m[3].min(l);
-        let (lo, hi) = l.widen();
-        let mut s_lo = lo;
-        let mut s_hi = hi;
+        m[3] = m[3].min(lh);
         // Written out per direction (not a loop over `n`) so that the sums and minima
-        // stay in registers.
+        // stay in registers; the paths are added in pairs, in the raw lane order.
         let l = lane_step(cv, prev[0], o, pm0, l0, p1, c0);
         m[0] = m[0].min(l);
-        let (lo, hi) = l.widen();
-        s_lo = s_lo.add(lo);
-        s_hi = s_hi.add(hi);
+        let (mut s_lo, mut s_hi) = lh.sum_raw(l);
         if N == 3 {
-            let l = lane_step(cv, prev[1 % N], o, pm1, l1, p1, c1);
-            m[1] = m[1].min(l);
-            let (lo, hi) = l.widen();
-            s_lo = s_lo.add(lo);
-            s_hi = s_hi.add(hi);
-            let l = lane_step(cv, prev[2 % N], o, pm2, l2, p1, c2);
-            m[2] = m[2].min(l);
-            let (lo, hi) = l.widen();
+            let q1 = lane_step(cv, prev[1 % N], o, pm1, l1, p1, c1);
+            m[1] = m[1].min(q1);
+            let q2 = lane_step(cv, prev[2 % N], o, pm2, l2, p1, c2);
+            m[2] = m[2].min(q2);
+            let (lo, hi) = q1.sum_raw(q2);
             s_lo = s_lo.add(lo);
             s_hi = s_hi.add(hi);
         }
-        a_lo = a_lo.add(s_lo);
-        a_hi = a_hi.add(s_hi);
         if first {
-            let (c_lo, c_hi) = cv.widen();
+            let (c_lo, c_hi) = cv.widen_raw();
             let cap = L::splat(1023);
-            a_lo = a_lo.min(cap).shl6().or(c_lo.min(six));
-            a_hi = a_hi.min(cap).shl6().or(c_hi.min(six));
+            (a_lo, a_hi) = L::B::unraw(
+                s_lo.min(cap).shl6().or(c_lo.min(six)),
+                s_hi.min(cap).shl6().or(c_hi.min(six)),
+            );
+        } else {
+            let (lo, hi) = L::B::unraw(s_lo, s_hi);
+            a_lo = a_lo.add(lo);
+            a_hi = a_hi.add(hi);
         }
         a_lo.store(acc, o);
         if has_hi {

@@ -118,6 +118,14 @@ pub(crate) trait Bytes<W>: Copy {
     fn widen(self) -> (W, W);
     /// The inverse of `widen`, saturating each `u16` to 255.
     fn narrow(lo: W, hi: W) -> Self;
+    /// `self + b` as `u16`, in an order of lanes of the implementation's choosing,
+    /// the same for [`Bytes::widen_raw`]; [`Bytes::unraw`] brings it to that of
+    /// `widen`. Sums of several paths are made in this order and put back once.
+    fn sum_raw(self, b: Self) -> (W, W);
+    /// `widen` in the order of [`Bytes::sum_raw`].
+    fn widen_raw(self) -> (W, W);
+    /// From the order of [`Bytes::sum_raw`] to that of `widen`.
+    fn unraw(lo: W, hi: W) -> (W, W);
 }
 
 /// Lanes of a [`Bytes`] vector.
@@ -204,6 +212,19 @@ impl Bytes<V> for B8 {
             r[i + LANES] = hi.0[i].min(255) as u8;
         }
         B8(r)
+    }
+    #[inline(always)]
+    fn sum_raw(self, b: B8) -> (V, V) {
+        let ((a_lo, a_hi), (b_lo, b_hi)) = (self.widen(), b.widen());
+        (a_lo.add(b_lo), a_hi.add(b_hi))
+    }
+    #[inline(always)]
+    fn widen_raw(self) -> (V, V) {
+        self.widen()
+    }
+    #[inline(always)]
+    fn unraw(lo: V, hi: V) -> (V, V) {
+        (lo, hi)
     }
 }
 
@@ -381,6 +402,44 @@ mod avx2 {
                 // packus interleaves the 128-bit halves; put them back in order.
                 let p = _mm256_packus_epi16(lo.0, hi.0);
                 A8(_mm256_permute4x64_epi64::<0xd8>(p))
+            }
+        }
+        /// Lanes `0..8, 16..24` and `8..16, 24..32`: byte pairs interleaved within
+        /// each 128-bit half and added by `maddubs` (a sum ≤ 510 does not saturate),
+        /// two shuffles for two paths where `widen` takes three for one.
+        #[inline(always)]
+        fn sum_raw(self, b: A8) -> (A, A) {
+            unsafe {
+                let ones = _mm256_set1_epi8(1);
+                (
+                    A(_mm256_maddubs_epi16(
+                        _mm256_unpacklo_epi8(self.0, b.0),
+                        ones,
+                    )),
+                    A(_mm256_maddubs_epi16(
+                        _mm256_unpackhi_epi8(self.0, b.0),
+                        ones,
+                    )),
+                )
+            }
+        }
+        #[inline(always)]
+        fn widen_raw(self) -> (A, A) {
+            unsafe {
+                let z = _mm256_setzero_si256();
+                (
+                    A(_mm256_unpacklo_epi8(self.0, z)),
+                    A(_mm256_unpackhi_epi8(self.0, z)),
+                )
+            }
+        }
+        #[inline(always)]
+        fn unraw(lo: A, hi: A) -> (A, A) {
+            unsafe {
+                (
+                    A(_mm256_permute2x128_si256::<0x20>(lo.0, hi.0)),
+                    A(_mm256_permute2x128_si256::<0x31>(lo.0, hi.0)),
+                )
             }
         }
     }
