@@ -60,8 +60,10 @@ fn best_two<L: Lanes>(s: &[u16], nd: usize) -> (usize, u16, u16) {
     let mut mo = L::splat(0);
     for o in (0..np / LANES).map(|c| c * LANES) {
         let v = masked::<L>(s, o, nd);
-        mo = mo.select(v.lt(mv), L::splat(o as u16));
-        mv = mv.min(v);
+        // `v < mv` exactly where the minimum does not stay: one comparison, not three.
+        let nm = mv.min(v);
+        mo = L::splat(o as u16).select(nm.eq(mv), mo);
+        mv = nm;
     }
     let best = mv.hmin();
     let k = L::splat(u16::MAX)
@@ -72,8 +74,12 @@ fn best_two<L: Lanes>(s: &[u16], nd: usize) -> (usize, u16, u16) {
     let three = L::splat(3);
     let mut sv = L::splat(u16::MAX);
     for o in (0..np / LANES).map(|c| c * LANES) {
-        let near = L::iota((o as u16).wrapping_sub(k as u16).wrapping_add(1)).lt(three);
-        sv = sv.min(masked::<L>(s, o, nd).or(near));
+        let mut v = masked::<L>(s, o, nd);
+        // Only the one or two chunks that hold best ± 1 need the mask.
+        if o <= k + 1 && k <= o + LANES {
+            v = v.or(L::iota((o as u16).wrapping_sub(k as u16).wrapping_add(1)).lt(three));
+        }
+        sv = sv.min(v);
     }
     (k, best, sv.hmin())
 }
@@ -109,10 +115,11 @@ lanes_fn! {
                     for o in (0..np / LANES).map(|c| c * LANES) {
                         let v = masked::<L>(sx, o, nd);
                         let rc = L::load(&rcost, j0 + o);
-                        let better = v.lt(rc);
-                        rc.min(v).store(&mut rcost, j0 + o);
-                        L::load(&rk, j0 + o)
-                            .select(better, L::iota(o as u16))
+                        let nm = rc.min(v);
+                        nm.store(&mut rcost, j0 + o);
+                        // `v < rc` exactly where the minimum moved.
+                        L::iota(o as u16)
+                            .select(nm.eq(rc), L::load(&rk, j0 + o))
                             .store(&mut rk, j0 + o);
                     }
                 }
