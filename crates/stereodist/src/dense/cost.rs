@@ -262,8 +262,13 @@ simd_fn! {
         let w = left.len();
         for (x, (o, &cl)) in out.chunks_exact_mut(np).zip(left).enumerate() {
             let (lo, hi) = inside(x, w, min_disp, nd);
-            o[..lo].fill(OUTSIDE_COST);
-            o[hi..nd].fill(OUTSIDE_COST);
+            // Both are empty away from the picture's sides: skip the `memset` calls.
+            if lo > 0 {
+                o[..lo].fill(OUTSIDE_COST);
+            }
+            if hi < nd {
+                o[hi..nd].fill(OUTSIDE_COST);
+            }
             if hi > lo {
                 // right pixel x − min_disp − k is reversed index w − 1 − x + min_disp + k
                 let j0 = (w as i64 - 1 - x as i64 + min_disp as i64 + lo as i64) as usize;
@@ -301,8 +306,13 @@ simd_fn! {
         let w = l.len();
         for (x, o) in out.chunks_exact_mut(np).enumerate() {
             let (lo, hi) = inside(x, w, min_disp, nd);
-            o[..lo].fill(OUTSIDE_COST);
-            o[hi..nd].fill(OUTSIDE_COST);
+            // Both are empty away from the picture's sides: skip the `memset` calls.
+            if lo > 0 {
+                o[..lo].fill(OUTSIDE_COST);
+            }
+            if hi < nd {
+                o[hi..nd].fill(OUTSIDE_COST);
+            }
             if hi > lo {
                 let j0 = (w as i64 - 1 - x as i64 + min_disp as i64 + lo as i64) as usize;
                 let n = hi - lo;
