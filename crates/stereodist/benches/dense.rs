@@ -1,9 +1,12 @@
 //! Speed of dense disparity (SGM, BM) on real pairs of the shared data: Middlebury
-//! 2014 Motorcycle (741×497, 80 disparities) and KITTI 2015 frame 000000 (1242×375,
-//! 128 disparities), each with the range the OpenCV peer uses.
+//! 2014 Motorcycle (741×497, 80 disparities), KITTI 2015 frame 000000 (1242×375,
+//! 128 disparities) and Middlebury 2001 Tsukuba (384×288, 16 disparities: the small
+//! picture, where the costs that do not grow with W·H·D show), each with the range
+//! the OpenCV peer uses.
 //!
 //! `cargo bench -p stereodist --bench dense`; set `RAYON_NUM_THREADS=2` to compare
-//! with `peer_opencv.py dense --threads 2`. Skipped, with a notice, when
+//! with `peer_opencv.py dense --threads 2`; `sgm_one_thread` against `sgm` gives the
+//! speed-up from one thread to the pool's. Skipped, with a notice, when
 //! `../shared/data` is missing.
 
 use std::path::PathBuf;
@@ -21,7 +24,7 @@ fn data_dir() -> Option<PathBuf> {
     dir.join("MANIFEST.md").exists().then_some(dir)
 }
 
-const CASES: [&str; 2] = ["motorcycle", "kitti_000000"];
+const CASES: [&str; 3] = ["motorcycle", "kitti_000000", "tsukuba"];
 
 fn case(name: &str) -> Option<&'static Case> {
     static CASES: OnceLock<Vec<(String, Case)>> = OnceLock::new();
@@ -41,6 +44,10 @@ fn case(name: &str) -> Option<&'static Case> {
                     "KITTI:{}:000000_10",
                     d.join("kitti/2015/training").display()
                 ),
+            ),
+            (
+                "tsukuba",
+                d.join("middlebury/2001/tsukuba").display().to_string(),
             ),
         ];
         specs
@@ -70,6 +77,23 @@ fn run(bencher: divan::Bencher, name: &str, method: DenseMethod) {
 #[divan::bench(args = CASES, sample_count = 20)]
 fn sgm(bencher: divan::Bencher, name: &str) {
     run(bencher, name, DenseMethod::Sgm);
+}
+
+/// SGM on a pool of one thread, for the speed-up of [`sgm`]'s threads.
+#[divan::bench(args = CASES, sample_count = 20)]
+fn sgm_one_thread(bencher: divan::Bencher, name: &str) {
+    let Some(c) = case(name) else {
+        return;
+    };
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(1)
+        .build()
+        .expect("thread pool");
+    let mut matcher = DenseMatcher::new(eval_options(c, DenseMethod::Sgm, None));
+    pool.install(|| matcher.compute(&c.left, &c.right).expect("dense disparity"));
+    bencher.bench_local(|| {
+        pool.install(|| matcher.compute(&c.left, &c.right).expect("dense disparity"))
+    });
 }
 
 /// SGM under a memory limit that makes it work in strips of about 60 rows: the cost
