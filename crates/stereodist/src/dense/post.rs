@@ -428,8 +428,9 @@ pub(crate) fn fill_surfaces(map: &mut DisparityMap, surfaces: &[Surface]) {
         let Some(plane) = rim_plane(&rim, &map.data, w) else {
             continue;
         };
-        for &(x, y) in &s.px {
-            let i = y as usize * w + x as usize;
+        for &i in &s.px {
+            let i = i as usize;
+            let (x, y) = (i % w, i / w);
             let d = plane[0] * x as f64 + plane[1] * y as f64 + plane[2];
             if !map.data[i].is_finite() || (map.data[i] as f64 - d).abs() > RIM_TOL_PX {
                 map.data[i] = d as f32;
@@ -442,8 +443,9 @@ pub(crate) fn fill_surfaces(map: &mut DisparityMap, surfaces: &[Surface]) {
 /// A plain region of [`fill_surfaces`] that is closed off from the picture's border
 /// and large enough, found from the picture alone.
 pub(crate) struct Surface {
-    /// Its pixels, `(x, y)`.
-    px: Vec<(u32, u32)>,
+    /// Its pixels' indices (not coordinates: these are held while the speckle
+    /// filter runs, and half the bytes keep that within the memory plan).
+    px: Vec<u32>,
     /// The indices of its non-plain 4-neighbours, once for each member beside one
     /// (the count of the valid ones decides whether the rim is enough), sorted.
     rim: Vec<u32>,
@@ -458,7 +460,7 @@ pub(crate) fn plain_surfaces(img: &[u8], w: usize, h: usize) -> Vec<Surface> {
     }
     let mut state = plain_pixels(img, w, h);
     let mut surfaces = Vec::new();
-    let mut region: Vec<(u32, u32)> = Vec::new();
+    let mut region: Vec<u32> = Vec::new();
     let mut rim: Vec<u32> = Vec::new();
     // Coordinates travel with the pixels: a division per pixel would cost more than
     // the rest of the walk.
@@ -475,9 +477,9 @@ pub(crate) fn plain_surfaces(img: &[u8], w: usize, h: usize) -> Vec<Surface> {
             state[start] = REACHED;
             stack.push((x0 as u32, y0 as u32));
             while let Some((x, y)) = stack.pop() {
-                region.push((x, y));
                 let (x, y) = (x as usize, y as usize);
                 let i = y * w + x;
+                region.push(i as u32);
                 if x <= 1 || y <= 1 || x + 2 >= w || y + 2 >= h {
                     open = true;
                 }
