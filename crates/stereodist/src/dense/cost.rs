@@ -21,21 +21,21 @@ pub(crate) const MAX_COST: u8 = 62;
 pub(crate) const OUTSIDE_COST: u8 = 24;
 
 /// Grey levels rounded to bytes: the datasets are 8-bit and census compares only order.
-/// `round` (half away from zero) without its library call, which the SSE2 target
-/// cannot inline: for `v > 0` the whole part truncated and the fraction, both exact.
 pub(crate) fn to_u8(img: &GrayImage) -> Vec<u8> {
-    img.as_slice()
-        .par_iter()
-        .with_min_len(1 << 14)
-        .map(|&v| {
-            if v > 0.0 {
-                let t = v.min(256.0) as i32;
-                (t + (v - t as f32 >= 0.5) as i32).min(255) as u8
-            } else {
-                0
-            }
-        })
-        .collect()
+    let src = img.as_slice();
+    let mut out = vec![0u8; src.len()];
+    out.par_chunks_mut(1 << 16)
+        .zip(src.par_chunks(1 << 16))
+        .for_each(|(o, s)| to_u8_chunk(s, o));
+    out
+}
+
+simd_fn! {
+    fn to_u8_chunk(src: &[f32], out: &mut [u8]) {
+        for (o, &v) in out.iter_mut().zip(src) {
+            *o = if v.is_nan() { 0 } else { v.round().clamp(0.0, 255.0) as u8 };
+        }
+    }
 }
 
 /// Census half-window: 9 wide, 7 high (62 bits plus the centre).
@@ -260,8 +260,13 @@ simd_fn! {
         let w = left.len();
         for (x, (o, &cl)) in out.chunks_exact_mut(np).zip(left).enumerate() {
             let (lo, hi) = inside(x, w, min_disp, nd);
-            o[..lo].fill(OUTSIDE_COST);
-            o[hi..nd].fill(OUTSIDE_COST);
+            // Both are empty away from the picture's sides: skip the `memset` calls.
+            if lo > 0 {
+                o[..lo].fill(OUTSIDE_COST);
+            }
+            if hi < nd {
+                o[hi..nd].fill(OUTSIDE_COST);
+            }
             if hi > lo {
                 // right pixel x − min_disp − k is reversed index w − 1 − x + min_disp + k
                 let j0 = (w as i64 - 1 - x as i64 + min_disp as i64 + lo as i64) as usize;
@@ -299,8 +304,13 @@ simd_fn! {
         let w = l.len();
         for (x, o) in out.chunks_exact_mut(np).enumerate() {
             let (lo, hi) = inside(x, w, min_disp, nd);
-            o[..lo].fill(OUTSIDE_COST);
-            o[hi..nd].fill(OUTSIDE_COST);
+            // Both are empty away from the picture's sides: skip the `memset` calls.
+            if lo > 0 {
+                o[..lo].fill(OUTSIDE_COST);
+            }
+            if hi < nd {
+                o[hi..nd].fill(OUTSIDE_COST);
+            }
             if hi > lo {
                 let j0 = (w as i64 - 1 - x as i64 + min_disp as i64 + lo as i64) as usize;
                 let n = hi - lo;
