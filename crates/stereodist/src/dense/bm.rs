@@ -6,6 +6,7 @@
 //! recomputes the row leaving the window rather than storing cost rows.
 
 use super::cost::{inside, CostSource};
+use super::post::{parabola_step, uniqueness_confidence};
 use super::simd::{lanes_fn, simd_fn, LANES};
 use super::{DenseCost, DenseOptions, DisparityMap};
 use rayon::prelude::*;
@@ -599,20 +600,10 @@ lanes_fn! {
             }
             let mut d = k as f32;
             if p.subpixel && k > 0 && k + 1 < nd {
-                let (c0, c1, c2) = (sc.lo[x] as i32, best as i32, sc.hi[x] as i32);
-                let den = c0 + c2 - 2 * c1;
-                if den > 0 {
-                    d += (c0 - c2) as f32 / (2 * den) as f32;
-                }
+                d += parabola_step(sc.lo[x], best, sc.hi[x]);
             }
             disp[x] = d + p.min_disp as f32;
-            conf[x] = if second >= NONE {
-                1.0
-            } else if second == 0 {
-                0.0
-            } else {
-                (1.0 - best as f32 / second as f32).clamp(0.0, 1.0)
-            };
+            conf[x] = uniqueness_confidence(best, (second < NONE).then_some(second));
         }
     }
 }

@@ -135,20 +135,10 @@ lanes_fn! {
             }
             let mut d = k as f32;
             if p.subpixel && k > 0 && k + 1 < nd {
-                let (c0, c1, c2) = (sx[k - 1] as i32, sx[k] as i32, sx[k + 1] as i32);
-                let den = c0 + c2 - 2 * c1;
-                if den > 0 {
-                    d += (c0 - c2) as f32 / (2 * den) as f32;
-                }
+                d += parabola_step(sx[k - 1], sx[k], sx[k + 1]);
             }
             disp[x] = d + p.min_disp as f32;
-            conf[x] = if second == u16::MAX {
-                1.0
-            } else if second == 0 {
-                0.0
-            } else {
-                (1.0 - best as f32 / second as f32).clamp(0.0, 1.0)
-            };
+            conf[x] = uniqueness_confidence(best, (second != u16::MAX).then_some(second));
             ks[x] = k as u16;
         }
         if let Some(max_diff) = p.lr_max_diff {
@@ -174,6 +164,28 @@ lanes_fn! {
             }
         }
         (disp, conf)
+    }
+}
+
+/// The offset of the parabola's vertex through the integer costs `c0`, `c1`, `c2` at
+/// `k − 1`, `k`, `k + 1` from `k`; 0 where they do not curve upwards.
+pub(crate) fn parabola_step(c0: u16, c1: u16, c2: u16) -> f32 {
+    let (c0, c1, c2) = (c0 as i32, c1 as i32, c2 as i32);
+    let den = c0 + c2 - 2 * c1;
+    if den > 0 {
+        (c0 - c2) as f32 / (2 * den) as f32
+    } else {
+        0.0
+    }
+}
+
+/// A winner's confidence from its cost and the second best's, `1 − best/second`: 1
+/// with no second candidate, 0 when the second costs nothing too.
+pub(crate) fn uniqueness_confidence(best: u16, second: Option<u16>) -> f32 {
+    match second {
+        None => 1.0,
+        Some(0) => 0.0,
+        Some(s) => (1.0 - best as f32 / s as f32).clamp(0.0, 1.0),
     }
 }
 
