@@ -6,7 +6,6 @@
 //! recomputes the row leaving the window rather than storing cost rows.
 
 use super::cost::{inside, CostSource};
-use super::post::{parabola_step, uniqueness_confidence};
 use super::simd::{lanes_fn, simd_fn, LANES};
 use super::{DenseCost, DenseOptions, DisparityMap};
 use rayon::prelude::*;
@@ -424,35 +423,40 @@ const NONE: u16 = 0x7fff;
 
 /// A band's buffers for [`wta_row`], reused across its rows.
 struct Scratch {
-    /// The window sums of the last `2m + 1` pixels (`m` the left-right tolerance).
-    acc: Vec<u16>,
+    /// The window sums of the row: `s[x·np + k]`.
+    s: Vec<u16>,
+    /// Per pixel, three vectors: each lane's lowest sum over the chunks, its second
+    /// lowest, and the offset of the chunk of the lowest.
+    fold: Vec<u16>,
     /// Per right pixel's chain through the disparities: see [`wta_row`].
     chain: Vec<u16>,
-    /// Per left pixel: its winner (`u16::MAX` when rejected), and the lowest window
-    /// sum on its diagonal within the tolerance.
+    /// Per left pixel: its winner, the best and second-best sums, the sums at
+    /// `k ± 1`, the lowest sum on its diagonal within the tolerance, and whether the
+    /// left-right check passed (0 or 1).
     ks: Vec<u16>,
-    near: Vec<u16>,
-    /// Per left pixel: the best and second-best sums, and the sums at `k ± 1`.
     best: Vec<u16>,
     second: Vec<u16>,
     lo: Vec<u16>,
     hi: Vec<u16>,
+    near: Vec<u16>,
+    agree: Vec<u16>,
     /// Per right pixel: its lowest window sum over the disparities.
     rmin: Vec<u16>,
 }
 
 impl Scratch {
     fn new(w: usize, p: &Wta) -> Self {
-        let ring = p.lr.map_or(1, |m| 2 * m + 1);
         Scratch {
-            acc: vec![0; ring * p.np16],
+            s: vec![0; w * p.np16],
+            fold: vec![0; w * 3 * LANES],
             chain: vec![NONE; p.np16],
-            ks: vec![u16::MAX; w],
-            near: vec![NONE; w],
+            ks: vec![0; w],
             best: vec![0; w],
             second: vec![0; w],
             lo: vec![0; w],
             hi: vec![0; w],
+            near: vec![NONE; w],
+            agree: vec![1; w],
             rmin: vec![NONE; w],
         }
     }
@@ -461,7 +465,15 @@ impl Scratch {
 lanes_fn! {
     /// Disparities and confidences of one row from the column sums `col[x·cs + k]`:
     /// the horizontal window sums, the left winner with uniqueness and subpixel, and
-    /// the left-right check, all in one pass over the pixels.
+    /// the left-right check.
+    ///
+    /// Three passes over the row's pixels: the window sums with everything that is
+    /// carried from pixel to pixel (the sums themselves and the chains below), held
+    /// in vectors; then each pixel's winner from those vectors, which depends on no
+    /// other pixel, so that the processor overlaps the horizontal minima of many
+    /// pixels (done inside the first pass, their latency was most of the time,
+    /// whatever the number of disparities); then the decisions, in plain arithmetic
+    /// over arrays that the compiler vectorises.
     ///
     /// The check needs each right pixel's lowest sum over the disparities,
     /// `min_k S(x_r + min_disp + k, k)`: a diagonal across the pixels. A vector
@@ -481,16 +493,14 @@ lanes_fn! {
         let pad = L::iota(last as u16).lt(L::splat(nd as u16)).eq(L::splat(0)).and(L::splat(NONE));
         let check = p.lr.is_some();
         let m = p.lr.unwrap_or(0);
-        let ring = 2 * m + 1;
         let at = |x: i64| x.clamp(0, w as i64 - 1) as usize;
-        disp.fill(f32::INFINITY);
-        conf.fill(0.0);
-        sc.ks.fill(u16::MAX);
-        sc.near.fill(NONE);
-        sc.rmin.fill(NONE);
-        sc.chain.fill(NONE);
+        let Scratch { s, fold, chain, ks, best, second, lo, hi, near, agree, rmin } = sc;
+        let s = &mut s[..w * np];
+        let chain = &mut chain[..np];
+        chain.fill(NONE);
+        rmin.fill(NONE);
         {
-            let a = &mut sc.acc[..np];
+            let a = &mut s[..np];
             a.fill(0);
             for dx in -(r as i64)..=r as i64 {
                 let c = at(dx) * cs;
@@ -499,148 +509,128 @@ lanes_fn! {
                 }
             }
         }
-        let three = L::splat(3);
-        let mut cur = 0;
         for x in 0..w {
-            if x > 0 {
-                let prev = cur;
-                cur = if cur + np == ring * np { 0 } else { cur + np };
-                let ca = &col[at(x as i64 + r as i64) * cs..][..np];
-                let cb = &col[at(x as i64 - r as i64 - 1) * cs..][..np];
-                if cur == prev {
-                    let a = &mut sc.acc[cur..cur + np];
-                    for o in (0..chunks).map(|c| c * LANES) {
-                        // add − sub in full first: the window sum minus a column may wrap
-                        L::load(a, o).add(L::load(ca, o).sub(L::load(cb, o))).store(a, o);
-                    }
-                } else {
-                    let (lo, hi) = sc.acc.split_at_mut(cur.max(prev));
-                    let (src, dst) = if cur > prev {
-                        (&lo[prev..prev + np], &mut hi[..np])
-                    } else {
-                        (&hi[..np], &mut lo[cur..cur + np])
-                    };
-                    for o in (0..chunks).map(|c| c * LANES) {
-                        L::load(src, o).add(L::load(ca, o).sub(L::load(cb, o))).store(dst, o);
-                    }
-                }
-            }
-            let sx = &sc.acc[cur..cur + np];
-            let chain = &mut sc.chain[..np];
+            let (prev, cur) = if x == 0 {
+                s[..np].split_at_mut(0)
+            } else {
+                s[(x - 1) * np..(x + 1) * np].split_at_mut(np)
+            };
+            let ca = &col[at(x as i64 + r as i64) * cs..][..np];
+            let cb = &col[at(x as i64 - r as i64 - 1) * cs..][..np];
             let mut m1 = L::splat(NONE);
             let mut m2 = L::splat(NONE);
             let mut c1 = L::splat(0);
             let mut before = L::splat(NONE);
             for o in (0..chunks).map(|c| c * LANES) {
-                let mut v = L::load(sx, o);
+                let mut v = if x == 0 {
+                    L::load(cur, o)
+                } else {
+                    // add − sub in full first: the window sum minus a column may wrap
+                    let v = L::load(prev, o).add(L::load(ca, o).sub(L::load(cb, o)));
+                    v.store(cur, o);
+                    v
+                };
                 if o == last {
                     v = v.or(pad);
                 }
-                let lt = v.lts(m1);
-                c1 = c1.select(lt, L::splat(o as u16));
-                m2 = m2.min(v.max(m1));
-                m1 = m1.min(v);
                 if check {
                     let old = L::load(chain, o);
                     old.shift_up(before).min(v).store(chain, o);
                     before = old;
                 }
+                let lt = v.lts(m1);
+                c1 = c1.select(lt, L::splat(o as u16));
+                m2 = m2.min(v.max(m1));
+                m1 = m1.min(v);
             }
-            let best = m1.hmin();
-            let k = L::splat(u16::MAX)
-                .select(m1.eq(L::splat(best)), c1.add(L::iota(0)))
-                .hmin() as usize;
-            let k = k.min(nd - 1);
-            let near = c1
-                .add(L::iota(1u16.wrapping_sub(k as u16)))
-                .lt(three);
-            let second = m1.select(near, m2).hmin();
+            let f = &mut fold[x * 3 * LANES..][..3 * LANES];
+            m1.store(f, 0);
+            m2.store(f, LANES);
+            c1.store(f, 2 * LANES);
             if check {
                 let xr = x as i64 - p.min_disp as i64 - (nd as i64 - 1);
                 if xr >= 0 && xr < w as i64 {
-                    sc.rmin[xr as usize] = sc.chain[nd - 1];
+                    rmin[xr as usize] = chain[nd - 1];
                 }
-            }
-            sc.ks[x] = k as u16;
-            sc.best[x] = best;
-            sc.second[x] = second;
-            sc.lo[x] = if k > 0 { sx[k - 1] } else { 0 };
-            sc.hi[x] = if k + 1 < nd { sx[k + 1] } else { 0 };
-            if check && x >= m {
-                near_min(sc, x - m, x, cur / np, m, np, ring, nd);
             }
         }
         if check {
-            for q in w.saturating_sub(m)..w {
-                near_min(sc, q, w - 1, cur / np, m, np, ring, nd);
-            }
             // The right pixels whose chains end before lane nd − 1.
-            for k in 0..nd - 1 {
+            for (k, &c) in chain[..nd - 1].iter().enumerate() {
                 let xr = w as i64 - 1 - p.min_disp as i64 - k as i64;
                 if xr >= 0 && xr < w as i64 {
-                    sc.rmin[xr as usize] = sc.chain[k];
+                    rmin[xr as usize] = c;
                 }
             }
         }
+        let s = &*s;
+        let three = L::splat(3);
         for x in 0..w {
-            let (k, best, second) = (sc.ks[x] as usize, sc.best[x], sc.second[x]);
-            if p.uniqueness_pct > 0
-                && second < NONE
-                && (second as u32) * (100 - p.uniqueness_pct) < (best as u32) * 100
-            {
-                continue;
-            }
+            let f = &fold[x * 3 * LANES..][..3 * LANES];
+            let (m1, m2, c1) = (L::load(f, 0), L::load(f, LANES), L::load(f, 2 * LANES));
+            let b = m1.hmin();
+            let k = L::splat(u16::MAX)
+                .select(m1.eq(L::splat(b)), c1.add(L::iota(0)))
+                .hmin() as usize;
+            let k = k.min(nd - 1);
+            let close = c1.add(L::iota(1u16.wrapping_sub(k as u16))).lt(three);
+            second[x] = m1.select(close, m2).hmin();
+            ks[x] = k as u16;
+            best[x] = b;
+            let sx = &s[x * np..][..np];
+            // Read unconditionally (used only for 0 < k < nd − 1).
+            lo[x] = sx[k.max(1) - 1];
+            hi[x] = sx[(k + 1).min(np - 1)];
             if check {
-                let xr = x as i64 - p.min_disp as i64 - k as i64;
+                // S(x + j, k + j) for the j within the tolerance and the picture
+                let (a, z) = (m.min(x).min(k), m.min(w - 1 - x).min(nd - 1 - k));
+                let mut v = NONE;
+                let mut i = (x - a) * np + k - a;
+                for _ in 0..=a + z {
+                    v = v.min(s[i]);
+                    i += np + 1;
+                }
+                near[x] = v;
+            }
+        }
+        let agree = &mut agree[..w];
+        if check {
+            for x in 0..w {
+                let xr = x as i64 - p.min_disp as i64 - ks[x] as i64;
                 // A match outside the right picture: the right camera does not see
                 // the point, so nothing confirms the value.
-                if xr < 0 || xr >= w as i64 || sc.near[x] > sc.rmin[xr as usize] {
-                    continue;
-                }
+                let inside = xr >= 0 && xr < w as i64;
+                agree[x] = (inside & (near[x] <= rmin[at(xr)])) as u16;
             }
-            let mut d = k as f32;
-            if p.subpixel && k > 0 && k + 1 < nd {
-                d += parabola_step(sc.lo[x], best, sc.hi[x]);
-            }
-            disp[x] = d + p.min_disp as f32;
-            conf[x] = uniqueness_confidence(best, (second < NONE).then_some(second));
+        } else {
+            agree.fill(1);
+        }
+        let (uniq, subpixel, md) = (p.uniqueness_pct as i32, p.subpixel, p.min_disp as f32);
+        let (ks, best, second) = (&ks[..w], &best[..w], &second[..w]);
+        let (lo, hi, agree) = (&lo[..w], &hi[..w], &agree[..w]);
+        let (disp, conf) = (&mut disp[..w], &mut conf[..w]);
+        // Bitwise `&` rather than `&&` throughout: no branches, so the loop vectorises.
+        #[allow(clippy::needless_range_loop)]
+        for x in 0..w {
+            // i32, not u32: AVX2 converts only signed integers to floats.
+            let (k, b, s2) = (ks[x] as i32, best[x] as i32, second[x] as i32);
+            let has2 = s2 < NONE as i32;
+            let unique = !((uniq > 0) & has2 & (s2 * (100 - uniq) < b * 100));
+            let ok = unique & (agree[x] != 0);
+            // parabola_step
+            let (c0, c2) = (lo[x] as i32, hi[x] as i32);
+            let den = c0 + c2 - 2 * b;
+            let curved = subpixel & (k > 0) & (k + 1 < nd as i32) & (den > 0);
+            let step = (c0 - c2) as f32 / (2 * den.max(1)) as f32;
+            let v = k as f32 + if curved { step } else { 0.0 };
+            // uniqueness_confidence
+            let u = (1.0 - b as f32 / s2.max(1) as f32).clamp(0.0, 1.0);
+            let u = if has2 { u } else { 1.0 };
+            let u = if s2 == 0 { 0.0 } else { u };
+            disp[x] = if ok { v + md } else { f32::INFINITY };
+            conf[x] = if ok { u } else { 0.0 };
         }
     }
-}
-
-/// The lowest window sum on pixel `q`'s diagonal `S(q + j, k_q + j)`, `|j| ≤ m`, from
-/// the ring of the sums of the pixels up to `last`, whose sums are in slot `slot`.
-#[allow(clippy::too_many_arguments)]
-#[inline(always)]
-fn near_min(
-    sc: &mut Scratch,
-    q: usize,
-    last: usize,
-    slot: usize,
-    m: usize,
-    np: usize,
-    ring: usize,
-    nd: usize,
-) {
-    let k = sc.ks[q];
-    if k == u16::MAX {
-        return;
-    }
-    let k = k as i64;
-    let mut v = NONE;
-    for j in -(m as i64)..=m as i64 {
-        let (x, d) = (q as i64 + j, k + j);
-        if x < 0 || x > last as i64 || d < 0 || d >= nd as i64 {
-            continue;
-        }
-        // last − x ≤ 2m < ring
-        let mut s = slot as i64 - (last as i64 - x);
-        if s < 0 {
-            s += ring as i64;
-        }
-        v = v.min(sc.acc[s as usize * np + d as usize]);
-    }
-    sc.near[q] = v;
 }
 
 #[cfg(test)]
