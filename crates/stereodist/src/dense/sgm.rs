@@ -25,7 +25,7 @@
 
 use super::cost::CostSource;
 use super::post::{wta_row, WtaParams};
-use super::simd::{lanes_fn, Bytes, Lanes, BYTES, LANES};
+use super::simd::{lanes_fn, prefetch, Bytes, Lanes, BYTES, LANES};
 use super::{DenseCost, DenseOptions, DisparityMap, Paths};
 use std::sync::Mutex;
 
@@ -41,6 +41,13 @@ struct Row<'a> {
     disp: Vec<f32>,
     conf: Vec<f32>,
 }
+
+/// Pixels ahead along the walk whose volume cells are prefetched. A row of the volume
+/// is read (or overwritten) long after it was last touched, from memory, and the
+/// hardware prefetcher does not follow the right-to-left walk. On a 2964×1988 pair at
+/// 288 disparities (2 threads) matching took 8.6 s without this and 5.5 s with it, the
+/// same map; 2 to 6 pixels ahead measured the same.
+const PREFETCH_PX: usize = 4;
 
 /// Rows of upward-pass warm-up below a strip (see [`run`]): the ↑, ↖, ↗ paths that
 /// enter a strip from below start this far under it, from zero. Influence along a
@@ -427,6 +434,10 @@ lanes_fn! {
         let mut last_i = 0u8;
         for i in 0..w {
             let x = if reverse { w - 1 - i } else { i };
+            if i + PREFETCH_PX < w {
+                let xa = if reverse { x - PREFETCH_PX } else { x + PREFETCH_PX };
+                prefetch(&s[xa * np16..(xa + 1) * np16]);
+            }
             // Unused on the second visit, which reads the costs back from `s`.
             let c = &crow[x * np..(x + 1) * np];
             let acc = &mut s[x * np16..(x + 1) * np16];

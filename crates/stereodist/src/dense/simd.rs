@@ -611,3 +611,20 @@ macro_rules! lanes_fn {
     };
 }
 pub(crate) use lanes_fn;
+
+/// Asks the CPU to bring every cache line of `s` towards L1 ahead of use. The walks
+/// that read SGM's volume right to left get no help from the hardware prefetcher.
+#[inline(always)]
+pub(crate) fn prefetch<T>(s: &[T]) {
+    #[cfg(target_arch = "x86_64")]
+    {
+        use std::arch::x86_64::{_mm_prefetch, _MM_HINT_T0};
+        let p = s.as_ptr() as *const i8;
+        for off in (0..std::mem::size_of_val(s)).step_by(64) {
+            // SAFETY: a prefetch never faults, and `p + off` lies inside `s`.
+            unsafe { _mm_prefetch::<_MM_HINT_T0>(p.add(off)) };
+        }
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    let _ = s;
+}
