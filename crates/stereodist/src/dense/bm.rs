@@ -6,7 +6,7 @@
 //! recomputes the row leaving the window rather than storing cost rows.
 
 use super::cost::{inside, CostSource};
-use super::simd::{lanes_fn, simd_fn, LANES};
+use super::simd::{lanes_fn, simd_fn, Bytes, BYTES, LANES};
 use super::{DenseCost, DenseOptions, DisparityMap};
 use rayon::prelude::*;
 
@@ -172,7 +172,23 @@ fn band(
 ) {
     let (w, h, np) = (g.w, g.h, g.np);
     let clamp = |p: i64| p.clamp(0, h as i64 - 1) as usize;
-    let mut col = vec![0u16; w * np];
+    // Census column sums fit a byte (at most 31 rows of costs ≤ 8), which halves
+    // their memory and lets a row's costs be added 32 lanes an instruction; other
+    // costs need 16 bits. The byte sums are padded for the winner search's 32-byte
+    // loads.
+    let census = matches!(costs, Costs::Census { .. });
+    let mut col = Cols {
+        wide: if census {
+            Vec::new()
+        } else {
+            vec![0u16; w * np]
+        },
+        bytes: if census {
+            vec![0u8; w * np + BYTES]
+        } else {
+            Vec::new()
+        },
+    };
     let mut scratch = Scratch::new(w, wta);
     let (mut fresh, mut stale) = match costs {
         Costs::Rows(src) => (src.new_row(0), src.new_row(0)),
@@ -189,7 +205,8 @@ fn band(
         }
         let o = (y - y0) * w;
         wta_row(
-            &col,
+            &col.wide,
+            &col.bytes,
             np,
             w,
             r,
@@ -201,11 +218,18 @@ fn band(
     }
 }
 
+/// A band's column sums, `[x·np + k]`: `bytes` for the census, `wide` otherwise (the
+/// other one empty).
+struct Cols {
+    wide: Vec<u16>,
+    bytes: Vec<u8>,
+}
+
 /// Adds the costs of row `add` to the column sums and subtracts those of `sub`.
 fn update(
     costs: &Costs,
     g: &Geometry,
-    col: &mut [u16],
+    col: &mut Cols,
     add: usize,
     sub: Option<usize>,
     fresh: &mut [u8],
@@ -223,7 +247,7 @@ fn update(
             let w = g.w;
             let rs = *rs;
             census_update(
-                col,
+                &mut col.bytes[..w * g.np],
                 rowl(left, add, w),
                 rowl(right_rev, add, rs),
                 sub.map(|s| rowl(left, s, w)).unwrap_or(&[]),
@@ -238,9 +262,9 @@ fn update(
             match sub {
                 Some(s) => {
                     src.row(s, stale);
-                    replace_row(col, g.np, stale, fresh, src.np, g.shift);
+                    replace_row(&mut col.wide, g.np, stale, fresh, src.np, g.shift);
                 }
-                None => replace_row(col, g.np, &[], fresh, src.np, g.shift),
+                None => replace_row(&mut col.wide, g.np, &[], fresh, src.np, g.shift),
             }
         }
     }
@@ -255,7 +279,7 @@ simd_fn! {
     /// `l_sub` is empty, subtracts those of another: `l_*` a row of the left census,
     /// `r_*` the same row of the right one, reversed and padded.
     fn census_update(
-        col: &mut [u16],
+        col: &mut [u8],
         l_add: &[u8], r_add: &[u8], l_sub: &[u8], r_sub: &[u8],
         min_disp: i32, nd: usize, np: usize,
     ) {
@@ -297,7 +321,7 @@ simd_fn! {
             if !sub {
                 for (k, v) in c[..nd].iter_mut().enumerate() {
                     if k < lo || k >= hi {
-                        *v = v.wrapping_add(OUTSIDE_C as u16);
+                        *v = v.wrapping_add(OUTSIDE_C);
                     }
                 }
             }
@@ -329,7 +353,7 @@ simd_fn! {
 /// `sub`), for the `c.len()` lanes of one pixel (a multiple of 16); `avx2`: what
 /// [`super::simd::has_avx2`] said, asked once per row.
 #[inline(always)]
-fn census_lanes(c: &mut [u16], la: u8, ra: &[u8], ls: u8, rs: &[u8], sub: bool, avx2: bool) {
+fn census_lanes(c: &mut [u8], la: u8, ra: &[u8], ls: u8, rs: &[u8], sub: bool, avx2: bool) {
     #[cfg(target_arch = "x86_64")]
     if avx2 {
         // SAFETY: the CPU has AVX2; the slices hold c.len() elements (checked).
@@ -338,9 +362,9 @@ fn census_lanes(c: &mut [u16], la: u8, ra: &[u8], ls: u8, rs: &[u8], sub: bool, 
     }
     let n = c.len();
     for i in 0..n {
-        let a = (la ^ ra[i]).count_ones() as u16;
+        let a = (la ^ ra[i]).count_ones() as u8;
         let s = if sub {
-            (ls ^ rs[i]).count_ones() as u16
+            (ls ^ rs[i]).count_ones() as u8
         } else {
             0
         };
@@ -351,7 +375,7 @@ fn census_lanes(c: &mut [u16], la: u8, ra: &[u8], ls: u8, rs: &[u8], sub: bool, 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
 #[inline]
-unsafe fn census_lanes_avx2(c: &mut [u16], la: u8, ra: &[u8], ls: u8, rs: &[u8], sub: bool) {
+unsafe fn census_lanes_avx2(c: &mut [u8], la: u8, ra: &[u8], ls: u8, rs: &[u8], sub: bool) {
     use std::arch::x86_64::*;
     let n = c.len();
     assert!(n % LANES == 0 && ra.len() >= n && rs.len() >= n);
@@ -384,22 +408,15 @@ unsafe fn census_lanes_avx2(c: &mut [u16], la: u8, ra: &[u8], ls: u8, rs: &[u8],
             // the difference of two costs ≤ 8 in a signed byte
             d = _mm256_sub_epi8(d, pop(_mm256_xor_si256(vs, load(rs.as_ptr().add(i)))));
         }
-        let lo = cp.add(i) as *mut __m256i;
-        _mm256_storeu_si256(
-            lo,
-            _mm256_add_epi16(
-                _mm256_loadu_si256(lo),
-                _mm256_cvtepi8_epi16(_mm256_castsi256_si128(d)),
-            ),
-        );
+        // the true sums stay in 0..=248, so wrapping byte arithmetic is exact
         if two {
-            let hi = cp.add(i + 16) as *mut __m256i;
-            _mm256_storeu_si256(
-                hi,
-                _mm256_add_epi16(
-                    _mm256_loadu_si256(hi),
-                    _mm256_cvtepi8_epi16(_mm256_extracti128_si256::<1>(d)),
-                ),
+            let p = cp.add(i) as *mut __m256i;
+            _mm256_storeu_si256(p, _mm256_add_epi8(_mm256_loadu_si256(p), d));
+        } else {
+            let p = cp.add(i) as *mut __m128i;
+            _mm_storeu_si128(
+                p,
+                _mm_add_epi8(_mm_loadu_si128(p), _mm256_castsi256_si128(d)),
             );
         }
         i += if two { 32 } else { 16 };
@@ -463,7 +480,8 @@ impl Scratch {
 }
 
 lanes_fn! {
-    /// Disparities and confidences of one row from the column sums `col[x·cs + k]`:
+    /// Disparities and confidences of one row from the column sums `[x·cs + k]`, of
+    /// `wide` or else of `bytes` (see [`Cols`]):
     /// the horizontal window sums, the left winner with uniqueness and subpixel, and
     /// the left-right check.
     ///
@@ -484,7 +502,7 @@ lanes_fn! {
     /// on its own diagonal reaches that minimum: the right picture's winner is then
     /// within the tolerance (ties count as agreement).
     fn wta_row<L>(
-        col: &[u16], cs: usize, w: usize, r: usize, p: &Wta, sc: &mut Scratch,
+        wide: &[u16], bytes: &[u8], cs: usize, w: usize, r: usize, p: &Wta, sc: &mut Scratch,
         disp: &mut [f32], conf: &mut [f32],
     ) {
         let (nd, np) = (p.nd, p.np16);
@@ -494,6 +512,15 @@ lanes_fn! {
         let check = p.lr.is_some();
         let m = p.lr.unwrap_or(0);
         let at = |x: i64| x.clamp(0, w as i64 - 1) as usize;
+        let byte_sums = wide.is_empty();
+        // lanes o..o + 16 of the column sums from index c
+        let col = |c: usize, o: usize| {
+            if byte_sums {
+                <L::B as Bytes<L>>::load(bytes, c + o).widen().0
+            } else {
+                L::load(wide, c + o)
+            }
+        };
         let Scratch { s, fold, chain, ks, best, second, lo, hi, near, agree, rmin } = sc;
         let s = &mut s[..w * np];
         let chain = &mut chain[..np];
@@ -505,7 +532,7 @@ lanes_fn! {
             for dx in -(r as i64)..=r as i64 {
                 let c = at(dx) * cs;
                 for o in (0..chunks).map(|c| c * LANES) {
-                    L::load(a, o).add(L::load(col, c + o)).store(a, o);
+                    L::load(a, o).add(col(c, o)).store(a, o);
                 }
             }
         }
@@ -515,8 +542,8 @@ lanes_fn! {
             } else {
                 s[(x - 1) * np..(x + 1) * np].split_at_mut(np)
             };
-            let ca = &col[at(x as i64 + r as i64) * cs..][..np];
-            let cb = &col[at(x as i64 - r as i64 - 1) * cs..][..np];
+            let ca = at(x as i64 + r as i64) * cs;
+            let cb = at(x as i64 - r as i64 - 1) * cs;
             let mut m1 = L::splat(NONE);
             let mut m2 = L::splat(NONE);
             let mut c1 = L::splat(0);
@@ -526,7 +553,7 @@ lanes_fn! {
                     L::load(cur, o)
                 } else {
                     // add − sub in full first: the window sum minus a column may wrap
-                    let v = L::load(prev, o).add(L::load(ca, o).sub(L::load(cb, o)));
+                    let v = L::load(prev, o).add(col(ca, o).sub(col(cb, o)));
                     v.store(cur, o);
                     v
                 };
@@ -734,6 +761,8 @@ mod tests {
             (37, 14, -3, 14, 3, Some(0), 15),
             (52, 11, 2, 33, 7, Some(2), 0),
             (29, 9, 0, 5, 9, None, 10),
+            // the largest window: byte column sums up to 31 · 8
+            (70, 36, 0, 7, 31, Some(1), 0),
         ] {
             let base: Vec<u8> = (0..(w + 8) * h).map(|_| rnd()).collect();
             let pix = |x: usize, y: usize| base[y * (w + 8) + x / 2 * 2 % (w + 8)];
