@@ -241,6 +241,10 @@ pub(crate) mod limits {
     pub const RIVAL_EXCESS: f64 = 0.2;
     /// The share of the distance to a rival minimum added to the sigma, in quadrature.
     pub const RIVAL_SHARE: f64 = 0.5;
+    /// Standard deviation of the Gaussian both pictures are smoothed with for the
+    /// intensity fit, px: enough to make sharp edges nearly band-limited (measured on
+    /// a rendered cross: 0.27 px of bias unsmoothed, 0.11 at 0.5, 0.02 at 0.7).
+    pub const FIT_SMOOTH_PX: f64 = 0.8;
 }
 
 /// The default matcher: finds `p` in the right picture with the cost, window and
@@ -393,8 +397,10 @@ fn rival_spread(
     weights: &[f32],
 ) -> Option<f64> {
     let mut spread: Option<f64> = None;
+    // One smoothed view for both starts, a pixel either side of `d`.
+    let view = FitView::new(left, right, x, y, yr, h, d, 1.0 + FIT_MOVE_PX);
     for step in [-1.0, 1.0] {
-        let Some(f) = fit_shift(left, right, x, y, yr, h, d + step, weights) else {
+        let Some(f) = view.as_ref().and_then(|v| v.fit(x, h, d + step, weights)) else {
             continue;
         };
         let apart = (f.disparity - here.disparity).abs();
@@ -900,22 +906,101 @@ pub(crate) fn cubic_taps(t: f64) -> ([f64; 4], [f64; 4]) {
     )
 }
 
-/// The weights' sum and the left window's weighted sum of squared deviations (floored
-/// at 1e-9), which do not change between [`fit_shift`]'s iterations.
-fn left_moments(left: &GrayImage, x: usize, y: usize, h: usize, weights: &[f32]) -> (f64, f64) {
-    let w = 2 * h + 1;
+/// The weights' sum and the window's weighted sum of squared deviations of `block`
+/// (its grey levels, row by row; floored at 1e-9), which do not change between
+/// [`fit_shift`]'s iterations.
+fn left_moments(block: &[f32], weights: &[f32]) -> (f64, f64) {
     let (mut total, mut sl, mut sl2) = (0.0f64, 0.0f64, 0.0f64);
-    for v in 0..w {
-        let lrow = &left.row(y + v - h)[x - h..=x + h];
-        for (u, &l) in lrow.iter().enumerate() {
-            let k = weights[v * w + u] as f64;
-            let l = l as f64;
-            total += k;
-            sl += k * l;
-            sl2 += k * l * l;
-        }
+    for (&l, &k) in block.iter().zip(weights) {
+        let (k, l) = (k as f64, l as f64);
+        total += k;
+        sl += k * l;
+        sl2 += k * l * l;
     }
     (total, (sl2 - sl * sl / total).max(1e-9))
+}
+
+/// Half-width of the smoothing kernel, px.
+const SMOOTH_RADIUS: usize = 2;
+
+/// The taps of the Gaussian of [`limits::FIT_SMOOTH_PX`], summing to 1 (computed once).
+fn smoothing_taps() -> &'static [f32; 2 * SMOOTH_RADIUS + 1] {
+    static TAPS: std::sync::OnceLock<[f32; 2 * SMOOTH_RADIUS + 1]> = std::sync::OnceLock::new();
+    TAPS.get_or_init(|| {
+        let s2 = 2.0 * limits::FIT_SMOOTH_PX * limits::FIT_SMOOTH_PX;
+        let mut k = [0.0f32; 2 * SMOOTH_RADIUS + 1];
+        for (i, v) in k.iter_mut().enumerate() {
+            let o = i as f64 - SMOOTH_RADIUS as f64;
+            *v = (-o * o / s2).exp() as f32;
+        }
+        let sum: f32 = k.iter().sum();
+        k.iter_mut().for_each(|v| *v /= sum);
+        k
+    })
+}
+
+/// How much a sigma from smoothed residuals must be widened: the smoothing spreads
+/// each pixel's noise over its neighbours, so the residuals look `1/Σk²` (in two
+/// dimensions, `(Σk²)²` per pixel) times fewer and quieter than they are; a fit that
+/// takes them as independent is that much overconfident in its standard deviation.
+pub(crate) fn smoothing_sigma_gain() -> f64 {
+    1.0 / smoothing_taps()
+        .iter()
+        .map(|&k| (k as f64) * (k as f64))
+        .sum::<f64>()
+}
+
+/// The block of `bw`×`bh` px from `(x0, y0)` of `img` smoothed by a Gaussian of
+/// [`limits::FIT_SMOOTH_PX`], rows and columns clamped to the picture.
+///
+/// Why: a picture sampled from sharp edges (a printed cross, a board's outline, a
+/// rendered scene) is aliased, and no interpolation shifts it exactly: the intensity
+/// fit then settles a fraction of a pixel off, the same way for every window that
+/// sees the same edges (0.27 px on a cross 4.6 px wide). Smoothed a little, both
+/// pictures are nearly band-limited and the cubic shifts them faithfully.
+pub(crate) fn smoothed_block(
+    img: &GrayImage,
+    x0: usize,
+    y0: isize,
+    bw: usize,
+    bh: usize,
+) -> Vec<f32> {
+    const R: usize = SMOOTH_RADIUS;
+    let k = smoothing_taps();
+    let (iw, ih) = (img.width(), img.height() as isize);
+    // Each row over the block's columns and R more each way, clamped at the sides,
+    // then smoothed across; R rows more each way, then down. Tap by tap over whole
+    // rows, which the compiler vectorises.
+    let rows = bh + 2 * R;
+    let mut src = vec![0.0f32; bw + 2 * R];
+    let mut across = vec![0.0f32; rows * bw];
+    for r in 0..rows {
+        let yy = (y0 + r as isize - R as isize).clamp(0, ih - 1) as usize;
+        let row = img.row(yy);
+        if x0 >= R && x0 + bw + R <= iw {
+            src.copy_from_slice(&row[x0 - R..x0 + bw + R]);
+        } else {
+            for (i, v) in src.iter_mut().enumerate() {
+                *v = row[(x0 + i).saturating_sub(R).min(iw - 1)];
+            }
+        }
+        let out = &mut across[r * bw..(r + 1) * bw];
+        for (t, &kv) in k.iter().enumerate() {
+            for (o, &sv) in out.iter_mut().zip(&src[t..t + bw]) {
+                *o += kv * sv;
+            }
+        }
+    }
+    let mut out = vec![0.0f32; bh * bw];
+    for v in 0..bh {
+        let o = &mut out[v * bw..(v + 1) * bw];
+        for (t, &kv) in k.iter().enumerate() {
+            for (ov, &av) in o.iter_mut().zip(&across[(v + t) * bw..(v + t + 1) * bw]) {
+                *ov += kv * av;
+            }
+        }
+    }
+    out
 }
 
 /// The sums behind one Gauss–Newton step of [`fit_shift`]: the normal equations of the
@@ -1066,7 +1151,12 @@ unsafe fn shift_sums_avx2(
 /// convolution. Fitting the intensities instead of a parabola through three costs
 /// removes the bias towards integer disparities (pixel-locking). The disparity's
 /// standard deviation follows from the residual and the normal equations.
-#[allow(clippy::too_many_arguments, clippy::needless_range_loop)]
+///
+/// The window's pictures are not smoothed as the surface fit's are
+/// ([`smoothed_block`]): on real pairs that lost fine texture (Motorcycle: 1.3 points
+/// fewer `ok`, median error 0.22 → 0.25 px) and, without a gate for uniform windows
+/// that none found general, let a toed-in cross board at 60 m match a pixel off.
+#[allow(clippy::too_many_arguments)]
 fn fit_shift(
     left: &GrayImage,
     right: &GrayImage,
@@ -1077,68 +1167,138 @@ fn fit_shift(
     d0: f64,
     weights: &[f32],
 ) -> Option<ShiftFit> {
-    const P: usize = 3; // d, g, o
-    let hi = h as f64;
-    let w = 2 * h + 1;
-    let width = right.width() as f64;
-    let mut theta = [d0, 1.0, 0.0];
-    let (total, sst) = left_moments(left, x, y, h, weights);
-    let mut last = None;
-    for it in 0..6 {
-        let [d, g, o] = theta;
-        let xs = x as f64 - d;
-        if xs - hi < 1.0 || xs + hi > width - 3.0 {
+    FitView::new(left, right, x, y, yr, h, d0, FIT_MOVE_PX)?.fit(x, h, d0, weights)
+}
+
+/// The `bw`×`bh` px of `img` from column `x0`, rows centred on `yc` (all inside).
+fn block(img: &GrayImage, x0: usize, yc: usize, bw: usize, bh: usize) -> Vec<f32> {
+    let y0 = yc - bh / 2;
+    (y0..y0 + bh)
+        .flat_map(|y| img.row(y)[x0..x0 + bw].iter().copied())
+        .collect()
+}
+
+/// How far [`fit_shift`] may move from where it starts, px: a fit that moves farther
+/// is no refinement.
+const FIT_MOVE_PX: f64 = 2.5;
+
+/// What [`fit_shift`] looks at, copied out of the pictures: the window on the left,
+/// and on the right the window's rows over the columns the cubic reaches for
+/// disparities within `span` of a centre. Made once for fits from several starts.
+struct FitView {
+    left: Vec<f32>,
+    right: Vec<f32>,
+    /// First column of `right` in the picture, and its width.
+    rx0: usize,
+    rw: usize,
+}
+
+impl FitView {
+    #[allow(clippy::too_many_arguments)]
+    fn new(
+        left: &GrayImage,
+        right: &GrayImage,
+        x: usize,
+        y: usize,
+        yr: usize,
+        h: usize,
+        d: f64,
+        span: f64,
+    ) -> Option<FitView> {
+        let (hi, w, width) = (h as f64, 2 * h + 1, right.width() as f64);
+        if x < h || y < h || x + h >= left.width() || y + h >= left.height() {
             return None;
         }
-        let start = xs - hi;
-        let i0 = start.floor();
-        let t = start - i0;
-        let i0 = i0 as usize;
-        // Every sample of the window lies the same fraction `t` past a whole pixel, so
-        // the four taps of the cubic (for the value and for the derivative) are shared;
-        // the test above keeps every tap inside the row.
-        let (cv, cd) = cubic_taps(t);
-        let rows: Vec<ShiftRow> = (0..w)
-            .map(|v| ShiftRow {
-                ks: &weights[v * w..(v + 1) * w],
-                left: &left.row(y + v - h)[x - h..=x + h],
-                right: &right.row(yr + v - h)[i0 - 1..i0 + w + 2],
-            })
-            .collect();
-        let sums = shift_sums(&rows, cv, cd, g, o);
-        let (jtr, sse, q) = (sums.jtr, sums.sse, sums.jtj);
-        let mut jtj = [[q[0], q[1], q[2]], [0.0, q[3], q[4]], [0.0, 0.0, total]];
-        for a in 0..P {
-            for b in 0..a {
-                jtj[a][b] = jtj[b][a];
+        if yr < h || yr + h >= right.height() {
+            return None;
+        }
+        let xs0 = x as f64 - d;
+        if xs0 - hi - span < 1.0 || xs0 + hi + span > width - 3.0 {
+            return None;
+        }
+        let rx0 = (xs0 - hi - span).floor() as usize - 1;
+        let rw = (xs0 + hi + span).floor() as usize + 3 - rx0;
+        Some(FitView {
+            left: block(left, x - h, y, w, w),
+            right: block(right, rx0, yr, rw, w),
+            rx0,
+            rw,
+        })
+    }
+
+    /// Fits `left(x + u, y + v) ≈ g · right(x + u − d, yr + v) + o` from `d0`, as
+    /// [`fit_shift`] describes.
+    #[allow(clippy::needless_range_loop)]
+    fn fit(&self, x: usize, h: usize, d0: f64, weights: &[f32]) -> Option<ShiftFit> {
+        const P: usize = 3; // d, g, o
+        let hi = h as f64;
+        let w = 2 * h + 1;
+        let (lblock, rblock, rx0, rw) = (&self.left, &self.right, self.rx0, self.rw);
+        let mut theta = [d0, 1.0, 0.0];
+        let xs0 = x as f64 - d0;
+        const MOVE: f64 = FIT_MOVE_PX;
+        let (total, sst) = left_moments(lblock, weights);
+        let mut last = None;
+        for it in 0..6 {
+            let [d, g, o] = theta;
+            let xs = x as f64 - d;
+            if (xs - xs0).abs() > MOVE {
+                return None;
+            }
+            let start = xs - hi;
+            let i0 = start.floor();
+            let t = start - i0;
+            let i0 = i0 as usize;
+            // Every sample of the window lies the same fraction `t` past a whole pixel, so
+            // the four taps of the cubic (for the value and for the derivative) are shared;
+            // the test above keeps every tap inside the smoothed block.
+            let (cv, cd) = cubic_taps(t);
+            if i0 < rx0 + 1 || i0 + w + 2 > rx0 + rw {
+                return None;
+            }
+            let (c0, c1) = (i0 - 1 - rx0, i0 + w + 2 - rx0);
+            let rows: Vec<ShiftRow> = (0..w)
+                .map(|v| ShiftRow {
+                    ks: &weights[v * w..(v + 1) * w],
+                    left: &lblock[v * w..(v + 1) * w],
+                    right: &rblock[v * rw + c0..v * rw + c1],
+                })
+                .collect();
+            let sums = shift_sums(&rows, cv, cd, g, o);
+            let (jtr, sse, q) = (sums.jtr, sums.sse, sums.jtj);
+            let mut jtj = [[q[0], q[1], q[2]], [0.0, q[3], q[4]], [0.0, 0.0, total]];
+            for a in 0..P {
+                for b in 0..a {
+                    jtj[a][b] = jtj[b][a];
+                }
+            }
+            let step = solve(jtj, jtr)?;
+            let mut e0 = [0.0; P];
+            e0[0] = 1.0;
+            let inv00 = solve(jtj, e0)?[0];
+            let dof = (total - P as f64).max(1.0);
+            last = Some(ShiftFit {
+                disparity: d,
+                sigma: (sse / dof * inv00).max(0.0).sqrt(),
+                correlation: (1.0 - sse / sst).max(0.0).sqrt(),
+                sse,
+            });
+            for (t, s) in theta.iter_mut().zip(step) {
+                *t += s;
+            }
+            if !theta.iter().all(|t| t.is_finite()) || theta[1] <= 0.0 {
+                return None;
+            }
+            // Not before the gain and offset have been fitted once: the residual (and the
+            // sigma from it) are those of the fitted model, even when `d0` was already right.
+            if it >= 1 && step[0].abs() < 2e-3 {
+                break;
             }
         }
-        let step = solve(jtj, jtr)?;
-        let mut e0 = [0.0; P];
-        e0[0] = 1.0;
-        let inv00 = solve(jtj, e0)?[0];
-        let dof = (total - P as f64).max(1.0);
-        last = Some(ShiftFit {
-            disparity: d,
-            sigma: (sse / dof * inv00).max(0.0).sqrt(),
-            correlation: (1.0 - sse / sst).max(0.0).sqrt(),
-            sse,
-        });
-        for (t, s) in theta.iter_mut().zip(step) {
-            *t += s;
-        }
-        if !theta.iter().all(|t| t.is_finite()) || theta[1] <= 0.0 {
-            return None;
-        }
-        // Not before the gain and offset have been fitted once: the residual (and the
-        // sigma from it) are those of the fitted model, even when `d0` was already right.
-        if it >= 1 && step[0].abs() < 2e-3 {
-            break;
-        }
+        let mut fit = last?;
+        fit.disparity = theta[0];
+        Some(fit)
     }
-    let mut fit = last?;
-    fit.disparity = theta[0];
-    Some(fit)
 }
 
 /// Solves a small symmetric positive system by Gaussian elimination with partial pivoting.

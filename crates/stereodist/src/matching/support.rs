@@ -12,8 +12,8 @@
 use crate::error::{Error, Result};
 use crate::image::GrayImage;
 use crate::matching::{
-    argmin, check_pair, check_range, cubic_taps, parabola, second_minimum, solve, uniqueness,
-    vertex_value, MatchOptions, PointMatch, Status,
+    argmin, check_pair, check_range, cubic_taps, parabola, second_minimum, smoothed_block, solve,
+    uniqueness, vertex_value, MatchOptions, PointMatch, Status,
 };
 use crate::pixel::RightPx;
 
@@ -348,13 +348,27 @@ struct Fit {
     correlation: f64,
 }
 
-/// Fits `left ≈ g · right(x − d, y + dy) + o` over the support by Gauss–Newton with the
-/// right picture interpolated by cubic convolution, re-weighting the pixels by their
+/// Fits `left ≈ g · right(x − d, y + dy) + o` over the support by Gauss–Newton, both
+/// pictures smoothed a little (`px` carries the smoothed left grey levels) and the
+/// right one interpolated by cubic convolution, re-weighting the pixels by their
 /// residuals (Tukey's biweight at 4.7 robust standard deviations): what the robust fit
 /// drops, the background a box took in or a pixel seen only by the left camera, does
 /// not pull the answer.
 fn robust_fit(px: &[Px], s: &Support, right: &GrayImage, dy: i32, d0: f64) -> Option<Fit> {
     let width = right.width() as f64;
+    // Both pictures smoothed as for a window's fit ([`smoothed_block`]): the left grey
+    // levels over the support's rectangle, the right ones over the columns the cubic
+    // reaches while the disparity stays within 2 px of `d0` (farther is given up).
+    const MOVE: f64 = 2.0;
+    let lo = s.x0 as f64 - d0 - MOVE;
+    let hi = (s.x0 + s.w) as f64 - d0 + MOVE;
+    let yr0 = s.y0 as i32 + dy;
+    if lo < 2.0 || hi > width - 3.0 || yr0 < 0 {
+        return None;
+    }
+    let rx0 = lo.floor() as usize - 1;
+    let rw = hi.floor() as usize + 3 - rx0;
+    let rblock = smoothed_block(right, rx0, yr0 as isize, rw, s.h);
     let mut theta = [d0, 1.0, 0.0];
     let mut robust = vec![1.0f64; px.len()];
     let mut last = None;
@@ -365,24 +379,21 @@ fn robust_fit(px: &[Px], s: &Support, right: &GrayImage, dy: i32, d0: f64) -> Op
         let (mut sse, mut wsum, mut wall, mut kept) = (0.0, 0.0, 0.0, 0.0);
         let mut res = Vec::with_capacity(px.len());
         let mut meat = [[0.0f64; 3]; 3];
-        for (p, &rw) in px.iter().zip(&robust) {
+        for (p, &rw_) in px.iter().zip(&robust) {
             let xs = (s.x0 + p.u) as f64 - d;
-            if xs < 2.0 || xs > width - 3.0 {
-                return None;
-            }
             let i0 = xs.floor();
             let (cv, cd) = cubic_taps(xs - i0);
-            let row = right.row(((s.y0 + p.v) as i32 + dy) as usize);
-            let i0 = i0 as usize;
+            let c = i0 as usize - 1 - rx0;
+            let row = &rblock[p.v * rw + c..p.v * rw + c + 4];
             let (mut rv, mut rd) = (0.0, 0.0);
             for t in 0..4 {
-                let q = row[i0 + t - 1] as f64;
+                let q = row[t] as f64;
                 rv += cv[t] * q;
                 rd += cd[t] * q;
             }
             let r = p.a as f64 - (g * rv + o);
             res.push(r);
-            let k = p.k as f64 * rw;
+            let k = p.k as f64 * rw_;
             wall += p.k as f64;
             if k <= 0.0 {
                 continue;
@@ -415,14 +426,16 @@ fn robust_fit(px: &[Px], s: &Support, right: &GrayImage, dy: i32, d0: f64) -> Op
             disparity: d,
             // Neighbouring residuals are not independent (the lens and the
             // interpolation spread each over about two pixels each way).
-            sigma: limits::RESIDUAL_CORRELATION * var_d.max(0.0).sqrt(),
+            sigma: limits::RESIDUAL_CORRELATION
+                * crate::matching::smoothing_sigma_gain()
+                * var_d.max(0.0).sqrt(),
             inlier_share: kept / wall.max(1e-9),
             correlation: (1.0 - sse / wsum.max(1e-9) * wall / var_a).max(0.0).sqrt(),
         });
         for (t, st) in theta.iter_mut().zip(step) {
             *t += st;
         }
-        if !theta.iter().all(|t| t.is_finite()) || theta[1] <= 0.0 || (theta[0] - d0).abs() > 2.0 {
+        if !theta.iter().all(|t| t.is_finite()) || theta[1] <= 0.0 || (theta[0] - d0).abs() > MOVE {
             return None;
         }
         if it >= 1 {
@@ -587,7 +600,15 @@ pub(crate) fn match_support(
     let mut sigma = 0.5;
     let mut quality = (1.0 - c1).clamp(0.0, 1.0);
     let mut inliers = 0.0;
-    if let Some(f) = robust_fit(&px, s, right, dy_best, disparity) {
+    let smooth = smoothed_block(left, s.x0, s.y0 as isize, s.w, s.h);
+    let px_fit: Vec<Px> = px
+        .iter()
+        .map(|p| Px {
+            a: smooth[p.v * s.w + p.u],
+            ..*p
+        })
+        .collect();
+    if let Some(f) = robust_fit(&px_fit, s, right, dy_best, disparity) {
         if (f.disparity - disparity).abs() <= 1.0 {
             disparity = f.disparity;
         }

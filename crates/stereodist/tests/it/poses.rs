@@ -274,7 +274,7 @@ const TARGET_PCT: f64 = 1.5;
 fn parallel_rig_reference() {
     let worst = run(
         Pose::Parallel,
-        [(TARGET_PCT, 5), (4.9, 6), (TARGET_PCT, 6), (TARGET_PCT, 5)],
+        [(TARGET_PCT, 6), (4.9, 6), (TARGET_PCT, 6), (TARGET_PCT, 6)],
     );
     println!("parallel: worst {worst:.2} %");
 }
@@ -282,12 +282,12 @@ fn parallel_rig_reference() {
 /// The right camera pitched 0.1° (3.0 px of vertical misalignment at f = 1715.6 px),
 /// measured as it is, the vertical search finding the rows. Within 1.5 % where `ok`,
 /// except the 1 m board at B = 0.2 m (measured 2.09 %); but few boards are `ok`
-/// (measured 1 of 6 cross boards at B = 0.5 m and at B = 0.7 m, 2 of 6 plain ones).
+/// (measured 3 of 6 cross boards at B = 0.5 m, 1 of 6 at B = 0.7 m, 3 of 6 plain ones).
 #[test]
 fn pitched_right_camera() {
     let worst = run(
         Pose::Pitch(0.1),
-        [(TARGET_PCT, 1), (2.2, 5), (TARGET_PCT, 1), (TARGET_PCT, 2)],
+        [(TARGET_PCT, 3), (2.2, 5), (TARGET_PCT, 1), (TARGET_PCT, 3)],
     );
     println!("pitch 0.1°: worst {worst:.2} %");
 }
@@ -298,7 +298,7 @@ fn pitched_right_camera() {
 fn toed_in_rig_with_convergence() {
     let worst = run(
         Pose::ToeIn(1.5),
-        [(TARGET_PCT, 5), (5.4, 6), (TARGET_PCT, 6), (TARGET_PCT, 4)],
+        [(TARGET_PCT, 6), (5.4, 6), (TARGET_PCT, 6), (TARGET_PCT, 6)],
     );
     println!("toe-in 1.5°: worst {worst:.2} %");
 }
@@ -309,7 +309,7 @@ fn toed_in_rig_with_convergence() {
 fn rolled_right_camera_with_align() {
     let worst = run(
         Pose::Roll(0.5),
-        [(TARGET_PCT, 3), (5.9, 6), (TARGET_PCT, 6), (TARGET_PCT, 4)],
+        [(TARGET_PCT, 5), (5.9, 6), (TARGET_PCT, 6), (TARGET_PCT, 6)],
     );
     println!("roll 0.5°: worst {worst:.2} %");
 }

@@ -60,12 +60,12 @@ fn err_pct(r: &Reading) -> Option<f64> {
     r.2.map(|d| (d - r.0).abs() / r.0 * 100.0)
 }
 
-/// Cross boards: every click `ok` and within 1 %, every `ok` box within 1.3 %; plain
+/// Cross boards: every click `ok` and within 1 %, every `ok` box within 1 %; plain
 /// boards: every `ok` click within 2 % and at least 4 of 6 measured, every `ok` box
-/// within 2.6 %. (Measured: every cross click `ok`, worst 0.83 %; the cross box at
-/// 60 m and B = 0.2 m is 1.25 % off, a 17 px board whose σ is 6.8 %, the 1 %
-/// missed there; the plain boards at 50–60 m are not `ok` from a click, and their
-/// boxes are 1.5–2.5 % off at B ≤ 0.5 m.)
+/// within 1.2 %. (Measured: every cross click `ok`, worst 0.40 %, boxes 0.12 %; plain
+/// clicks 0.15 %, the 50 and 60 m boards at B = 0.2 m `low_texture`; plain boxes all
+/// `ok`, worst 1.10 % at 60 m and B = 0.2 m, a 17 px board: the 1 % missed
+/// there.)
 #[test]
 fn paper_targets_at_their_centres_and_in_boxes() {
     for kind in [BoardKind::Cross, BoardKind::Plain] {
@@ -91,8 +91,8 @@ fn paper_targets_at_their_centres_and_in_boxes() {
                 if q.1 == Status::Ok {
                     let e = err_pct(q).unwrap();
                     let box_limit = match kind {
-                        BoardKind::Cross => 1.3,
-                        BoardKind::Plain => 2.6,
+                        BoardKind::Cross => 1.0,
+                        BoardKind::Plain => 1.2,
                     };
                     assert!(e <= box_limit, "{kind:?} B={b} {} m box: {e:.2} %", q.0);
                 }
