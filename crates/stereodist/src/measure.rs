@@ -584,10 +584,21 @@ fn decide(
                 "matched on the surface the point lies on, confirmed by the dense map".to_string(),
             )
         }
-        (Status::Ok, Some(dw), Some(ds)) if (dw - ds).abs() <= limits::DENSE_AGREEMENT_PX => (
-            Matched::WindowAndDense(cost),
-            "window match confirmed by the dense map".to_string(),
-        ),
+        (Status::Ok, Some(dw), Some(ds)) if (dw - ds).abs() <= limits::DENSE_AGREEMENT_PX => {
+            match surface_over(left, right, p, dw, opts, m.window) {
+                Some(s) if s.disparity_px.is_some_and(|d| (d - ds).abs() <= limits::DENSE_AGREEMENT_PX) => {
+                    m = s;
+                    (
+                        Matched::SurfaceAndDense(cost),
+                        "matched on the surface the point lies on (the window's match agrees), confirmed by the dense map".to_string(),
+                    )
+                }
+                _ => (
+                    Matched::WindowAndDense(cost),
+                    "window match confirmed by the dense map".to_string(),
+                ),
+            }
+        }
         (Status::Ok, Some(dw), Some(ds)) => {
             m.status = Status::Inconsistent;
             (
@@ -604,6 +615,9 @@ fn decide(
         (Status::Ok, Some(dw), None)
             if surface_agrees(left, right, p, dw, opts) =>
         {
+            if let Some(s) = surface_over(left, right, p, dw, opts, m.window) {
+                m = s;
+            }
             (
                 Matched::WindowAndSurface(cost),
                 "window match confirmed by a match of the surface the point lies on".to_string(),
@@ -728,6 +742,30 @@ fn surface_agrees(
     let mm = crate::matching::support::match_on_surface(left, right, x, y, opts);
     mm.is_some_and(|m| {
         m.status == Status::Ok
+            && m.disparity_px
+                .is_some_and(|ds| (ds - d).abs() <= limits::DENSE_AGREEMENT_PX)
+    })
+}
+
+/// The surface match at `p` when it is `ok`, agrees with the window's `d` and rests on
+/// a support wider than the window's side, with `p` in its middle: then its value is
+/// the better one. A window
+/// on a board sees a few of its printed edges, sharp and so aliased, and its fit
+/// settles a fraction of a pixel off the same way for every window size (0.27 px on a
+/// cross 4.6 px wide); the surface's fit sees every edge of the board, on smoothed
+/// pictures, and drops what does not fit.
+fn surface_over(
+    left: &GrayImage,
+    right: &GrayImage,
+    p: LeftPx,
+    d: f64,
+    opts: &MatchOptions,
+    window: usize,
+) -> Option<PointMatch> {
+    let (x, y) = (p.x.round() as usize, p.y.round() as usize);
+    crate::matching::support::match_on_surface_centre(left, right, x, y, opts).filter(|m| {
+        m.status == Status::Ok
+            && m.window * 3 >= window * 2
             && m.disparity_px
                 .is_some_and(|ds| (ds - d).abs() <= limits::DENSE_AGREEMENT_PX)
     })

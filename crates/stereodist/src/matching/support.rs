@@ -663,8 +663,39 @@ pub(crate) fn match_on_surface(
     opts: &MatchOptions,
 ) -> Option<PointMatch> {
     let s = grow_surface(left, x, y, limits::MAX_HALF_PX)?;
-    let mut m = match_support(left, right, &s, opts, limits::MIN_SIDE_PX);
-    if m.status == Status::Ok && !same_shape_on_the_right(right, x, y, &s, &m) {
+    Some(match_grown(left, right, x, y, &s, opts))
+}
+
+/// [`match_on_surface`] where `(x, y)` lies in the middle half of the surface's extent
+/// (each way), `None` elsewhere. One disparity fitted over a surface is that of the
+/// middle of its extent whether or not the surface faces the camera, so it stands for
+/// a point there; a point near the outline of a slanted surface is nearer or farther.
+pub(crate) fn match_on_surface_centre(
+    left: &GrayImage,
+    right: &GrayImage,
+    x: usize,
+    y: usize,
+    opts: &MatchOptions,
+) -> Option<PointMatch> {
+    let s = grow_surface(left, x, y, limits::MAX_HALF_PX)?;
+    let central = |p: usize, p0: usize, n: usize| (4 * p).abs_diff(4 * p0 + 2 * n) <= n;
+    if !central(x, s.x0, s.w) || !central(y, s.y0, s.h) {
+        return None;
+    }
+    Some(match_grown(left, right, x, y, &s, opts))
+}
+
+/// The match of the grown surface `s` under `(x, y)`, back-checked, reported at the point.
+fn match_grown(
+    left: &GrayImage,
+    right: &GrayImage,
+    x: usize,
+    y: usize,
+    s: &Support,
+    opts: &MatchOptions,
+) -> PointMatch {
+    let mut m = match_support(left, right, s, opts, limits::MIN_SIDE_PX);
+    if m.status == Status::Ok && !same_shape_on_the_right(right, x, y, s, &m) {
         m.status = Status::Inconsistent;
     }
     // Reported at the point, not at the support's centre: a fronto-parallel surface has
@@ -672,7 +703,7 @@ pub(crate) fn match_on_surface(
     m.right = m
         .disparity_px
         .map(|d| RightPx::new(x as f64 - d, y as f64 + m.vertical_offset_px));
-    Some(m)
+    m
 }
 
 /// The back-check of a surface match: the surface grown in the right picture from the

@@ -267,49 +267,68 @@ fn run(pose: Pose, limits: [(f64, usize); 4]) -> f64 {
 /// The target for a turned rig: within 1.5 %.
 const TARGET_PCT: f64 = 1.5;
 
-/// The same pictures from a parallel rig, for reference: the 1 m board at B = 0.2 m
-/// with noise 2, JPEG 95 and the right camera 8 % darker is where the turned rigs
-/// below miss the target, and it misses it without a turn too (measured 4.82 %).
+/// The same pictures from a parallel rig, for reference (measured worst 0.85 %, every
+/// board `ok`).
 #[test]
 fn parallel_rig_reference() {
     let worst = run(
         Pose::Parallel,
-        [(TARGET_PCT, 6), (4.9, 6), (TARGET_PCT, 6), (TARGET_PCT, 6)],
+        [
+            (TARGET_PCT, 6),
+            (TARGET_PCT, 6),
+            (TARGET_PCT, 6),
+            (TARGET_PCT, 6),
+        ],
     );
     println!("parallel: worst {worst:.2} %");
 }
 
 /// The right camera pitched 0.1° (3.0 px of vertical misalignment at f = 1715.6 px),
-/// measured as it is, the vertical search finding the rows. Within 1.5 % where `ok`,
-/// except the 1 m board at B = 0.2 m (measured 2.09 %); but few boards are `ok`
-/// (measured 3 of 6 cross boards at B = 0.5 m, 1 of 6 at B = 0.7 m, 3 of 6 plain ones).
+/// measured as it is, the vertical search finding the rows. Within 1.5 % where `ok`
+/// (measured worst 0.89 %), but few boards are `ok` (measured 3 of 6 cross boards at
+/// B = 0.5 m, 1 of 6 at B = 0.7 m, 3 of 6 plain ones).
 #[test]
 fn pitched_right_camera() {
     let worst = run(
         Pose::Pitch(0.1),
-        [(TARGET_PCT, 3), (2.2, 5), (TARGET_PCT, 1), (TARGET_PCT, 3)],
+        [
+            (TARGET_PCT, 3),
+            (TARGET_PCT, 5),
+            (TARGET_PCT, 1),
+            (TARGET_PCT, 3),
+        ],
     );
     println!("pitch 0.1°: worst {worst:.2} %");
 }
 
 /// Both cameras toed in by 1.5° in all, measured with `--convergence 1.5deg`: within
-/// 1.5 %, except the 1 m board at B = 0.2 m (measured 5.29 %).
+/// 1.5 % (measured worst 0.49 %), every board `ok`.
 #[test]
 fn toed_in_rig_with_convergence() {
     let worst = run(
         Pose::ToeIn(1.5),
-        [(TARGET_PCT, 6), (5.4, 6), (TARGET_PCT, 6), (TARGET_PCT, 6)],
+        [
+            (TARGET_PCT, 6),
+            (TARGET_PCT, 6),
+            (TARGET_PCT, 6),
+            (TARGET_PCT, 6),
+        ],
     );
     println!("toe-in 1.5°: worst {worst:.2} %");
 }
 
 /// The right camera rolled 0.5°, measured after `--align` (which finds −0.50°):
-/// within 1.5 %, except the 1 m board at B = 0.2 m (measured 5.83 %, its 60 m board).
+/// within 1.5 % (measured worst 0.97 %); one 0.6 m cross board is not `ok`.
 #[test]
 fn rolled_right_camera_with_align() {
     let worst = run(
         Pose::Roll(0.5),
-        [(TARGET_PCT, 5), (5.9, 6), (TARGET_PCT, 6), (TARGET_PCT, 6)],
+        [
+            (TARGET_PCT, 5),
+            (TARGET_PCT, 6),
+            (TARGET_PCT, 6),
+            (TARGET_PCT, 6),
+        ],
     );
     println!("roll 0.5°: worst {worst:.2} %");
 }

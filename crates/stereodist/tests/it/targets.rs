@@ -62,10 +62,9 @@ fn err_pct(r: &Reading) -> Option<f64> {
 
 /// Cross boards: every click `ok` and within 1 %, every `ok` box within 1 %; plain
 /// boards: every `ok` click within 2 % and at least 4 of 6 measured, every `ok` box
-/// within 1.2 %. (Measured: every cross click `ok`, worst 0.40 %, boxes 0.12 %; plain
-/// clicks 0.15 %, the 50 and 60 m boards at B = 0.2 m `low_texture`; plain boxes all
-/// `ok`, worst 1.10 % at 60 m and B = 0.2 m, a 17 px board: the 1 % missed
-/// there.)
+/// within 1.2 %. (Measured: every cross click `ok`, worst 0.22 %, boxes 0.12 %; plain
+/// clicks 0.15 %, 4 of 6 at every baseline; plain boxes all `ok`, worst 1.10 % at 60 m
+/// and B = 0.2 m, a 17 px board: the 1 % missed there.)
 #[test]
 fn paper_targets_at_their_centres_and_in_boxes() {
     for kind in [BoardKind::Cross, BoardKind::Plain] {
