@@ -4,10 +4,12 @@ use crate::camera::{paper_distance_m, paper_one_pixel_error_m, Rig};
 use crate::dense::{compute_disparity, DenseOptions, DisparityMap};
 use crate::error::{Error, Result};
 use crate::image::GrayImage;
+use crate::matching::support;
 use crate::matching::{
     match_box, match_paper, match_point, refine_at, Cost, MatchOptions, PointMatch, Status,
 };
 use crate::pixel::{CameraPoint, LeftPx, RightPx};
+use std::cell::OnceCell;
 
 use serde::Serialize;
 
@@ -575,6 +577,41 @@ fn decide(
     let dense = dense.map(|(d, _)| d).filter(|&d| {
         d > min_disp as f64 + limits::RANGE_EDGE_PX && d < max_disp as f64 - limits::RANGE_EDGE_PX
     });
+    // The surface under the point, grown and matched at most once, and only when a
+    // branch below asks (see `match_on_surface`).
+    let (px, py) = (p.x.round() as usize, p.y.round() as usize);
+    let (grown, matched) = (OnceCell::new(), OnceCell::new());
+    let grown = || {
+        grown
+            .get_or_init(|| support::surface_at(left, px, py))
+            .as_ref()
+    };
+    let surface = || {
+        matched
+            .get_or_init(|| grown().map(|s| support::match_grown(left, right, px, py, s, opts)))
+            .as_ref()
+    };
+    let ok_near = |s: &PointMatch, d: f64| {
+        s.status == Status::Ok
+            && s.disparity_px
+                .is_some_and(|ds| (ds - d).abs() <= limits::DENSE_AGREEMENT_PX)
+    };
+    // A surface match resting on a support wider than the window's side.
+    let window = m.window;
+    let wide = |s: &PointMatch| s.status == Status::Ok && s.window * 3 >= window * 2;
+    // Where the window's `d` is confirmed, the surface's match is the better value when
+    // it agrees and `p` lies in the surface's middle: a window on a board sees a few of
+    // its printed edges, sharp and so aliased, and its fit settles a fraction of a pixel
+    // off the same way for every window size (0.27 px on a cross 4.6 px wide); the
+    // surface's fit sees every edge of the board, on smoothed pictures, and drops what
+    // does not fit.
+    let surface_over = |d: f64| {
+        grown()
+            .filter(|s| s.is_central(px, py))
+            .and_then(|_| surface())
+            .filter(|s| wide(s) && ok_near(s, d))
+            .cloned()
+    };
     let (method, note) = match (m.status, m.disparity_px, dense) {
         (Status::Ok, Some(dw), Some(ds))
             if m.surface && (dw - ds).abs() <= limits::DENSE_AGREEMENT_PX =>
@@ -585,8 +622,8 @@ fn decide(
             )
         }
         (Status::Ok, Some(dw), Some(ds)) if (dw - ds).abs() <= limits::DENSE_AGREEMENT_PX => {
-            match surface_over(left, right, p, dw, opts, m.window) {
-                Some(s) if s.disparity_px.is_some_and(|d| (d - ds).abs() <= limits::DENSE_AGREEMENT_PX) => {
+            match surface_over(dw) {
+                Some(s) if ok_near(&s, ds) => {
                     m = s;
                     (
                         Matched::SurfaceAndDense(cost),
@@ -613,9 +650,9 @@ fn decide(
         // No dense value to check the window by (a plain surface leaves the dense map
         // a hole): the surface the point lies on, matched by its outline, may confirm it.
         (Status::Ok, Some(dw), None)
-            if surface_agrees(left, right, p, dw, opts) =>
+            if surface().is_some_and(|s| ok_near(s, dw)) =>
         {
-            if let Some(s) = surface_over(left, right, p, dw, opts, m.window) {
+            if let Some(s) = surface_over(dw) {
                 m = s;
             }
             (
@@ -626,9 +663,10 @@ fn decide(
         // The window alone is not confirmed, and the surface it lies on, matched with
         // more of its outline than the window holds, says otherwise: a window on a
         // board can match a board like it elsewhere.
-        (Status::Ok, Some(dw), None) if surface_instead(left, right, p, dw, opts, m.window).is_some() => {
-            let s = surface_instead(left, right, p, dw, opts, m.window).expect("checked");
-            m = s;
+        (Status::Ok, Some(dw), None)
+            if surface().is_some_and(|s| wide(s) && !ok_near(s, dw)) =>
+        {
+            m = surface().cloned().expect("checked");
             (
                 Matched::Surface(cost),
                 format!("the window match ({dw:.2} px) was not confirmed by the dense map; the surface the point lies on, matched by its outline, is used"),
@@ -727,67 +765,6 @@ fn dense_fit(
         curve_min_disp: m.curve_min_disp,
         surface: false,
     }
-}
-
-/// True when the surface grown from `p` matches, `ok`, within the agreement of the
-/// window and the dense map of disparity `d`.
-fn surface_agrees(
-    left: &GrayImage,
-    right: &GrayImage,
-    p: LeftPx,
-    d: f64,
-    opts: &MatchOptions,
-) -> bool {
-    let (x, y) = (p.x.round() as usize, p.y.round() as usize);
-    let mm = crate::matching::support::match_on_surface(left, right, x, y, opts);
-    mm.is_some_and(|m| {
-        m.status == Status::Ok
-            && m.disparity_px
-                .is_some_and(|ds| (ds - d).abs() <= limits::DENSE_AGREEMENT_PX)
-    })
-}
-
-/// The surface match at `p` when it is `ok`, agrees with the window's `d` and rests on
-/// a support wider than the window's side, with `p` in its middle: then its value is
-/// the better one. A window
-/// on a board sees a few of its printed edges, sharp and so aliased, and its fit
-/// settles a fraction of a pixel off the same way for every window size (0.27 px on a
-/// cross 4.6 px wide); the surface's fit sees every edge of the board, on smoothed
-/// pictures, and drops what does not fit.
-fn surface_over(
-    left: &GrayImage,
-    right: &GrayImage,
-    p: LeftPx,
-    d: f64,
-    opts: &MatchOptions,
-    window: usize,
-) -> Option<PointMatch> {
-    let (x, y) = (p.x.round() as usize, p.y.round() as usize);
-    crate::matching::support::match_on_surface_centre(left, right, x, y, opts).filter(|m| {
-        m.status == Status::Ok
-            && m.window * 3 >= window * 2
-            && m.disparity_px
-                .is_some_and(|ds| (ds - d).abs() <= limits::DENSE_AGREEMENT_PX)
-    })
-}
-
-/// The surface match at `p` when it is `ok`, disagrees with the window's `d` and rests
-/// on a support wider than the window's side.
-fn surface_instead(
-    left: &GrayImage,
-    right: &GrayImage,
-    p: LeftPx,
-    d: f64,
-    opts: &MatchOptions,
-    window: usize,
-) -> Option<PointMatch> {
-    let (x, y) = (p.x.round() as usize, p.y.round() as usize);
-    crate::matching::support::match_on_surface(left, right, x, y, opts).filter(|m| {
-        m.status == Status::Ok
-            && m.window * 3 >= window * 2
-            && m.disparity_px
-                .is_some_and(|ds| (ds - d).abs() > limits::DENSE_AGREEMENT_PX)
-    })
 }
 
 /// The disparity's standard deviation as reported, from the fit's own: widened by

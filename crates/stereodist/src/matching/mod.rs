@@ -241,10 +241,6 @@ pub(crate) mod limits {
     pub const RIVAL_EXCESS: f64 = 0.2;
     /// The share of the distance to a rival minimum added to the sigma, in quadrature.
     pub const RIVAL_SHARE: f64 = 0.5;
-    /// Standard deviation of the Gaussian both pictures are smoothed with for the
-    /// intensity fit, px: enough to make sharp edges nearly band-limited (measured on
-    /// a rendered cross: 0.27 px of bias unsmoothed, 0.11 at 0.5, 0.02 at 0.7).
-    pub const FIT_SMOOTH_PX: f64 = 0.8;
 }
 
 /// The default matcher: finds `p` in the right picture with the cost, window and
@@ -920,89 +916,6 @@ fn left_moments(block: &[f32], weights: &[f32]) -> (f64, f64) {
     (total, (sl2 - sl * sl / total).max(1e-9))
 }
 
-/// Half-width of the smoothing kernel, px.
-const SMOOTH_RADIUS: usize = 2;
-
-/// The taps of the Gaussian of [`limits::FIT_SMOOTH_PX`], summing to 1 (computed once).
-fn smoothing_taps() -> &'static [f32; 2 * SMOOTH_RADIUS + 1] {
-    static TAPS: std::sync::OnceLock<[f32; 2 * SMOOTH_RADIUS + 1]> = std::sync::OnceLock::new();
-    TAPS.get_or_init(|| {
-        let s2 = 2.0 * limits::FIT_SMOOTH_PX * limits::FIT_SMOOTH_PX;
-        let mut k = [0.0f32; 2 * SMOOTH_RADIUS + 1];
-        for (i, v) in k.iter_mut().enumerate() {
-            let o = i as f64 - SMOOTH_RADIUS as f64;
-            *v = (-o * o / s2).exp() as f32;
-        }
-        let sum: f32 = k.iter().sum();
-        k.iter_mut().for_each(|v| *v /= sum);
-        k
-    })
-}
-
-/// How much a sigma from smoothed residuals must be widened: the smoothing spreads
-/// each pixel's noise over its neighbours, so the residuals look `1/Σk²` (in two
-/// dimensions, `(Σk²)²` per pixel) times fewer and quieter than they are; a fit that
-/// takes them as independent is that much overconfident in its standard deviation.
-pub(crate) fn smoothing_sigma_gain() -> f64 {
-    1.0 / smoothing_taps()
-        .iter()
-        .map(|&k| (k as f64) * (k as f64))
-        .sum::<f64>()
-}
-
-/// The block of `bw`×`bh` px from `(x0, y0)` of `img` smoothed by a Gaussian of
-/// [`limits::FIT_SMOOTH_PX`], rows and columns clamped to the picture.
-///
-/// Why: a picture sampled from sharp edges (a printed cross, a board's outline, a
-/// rendered scene) is aliased, and no interpolation shifts it exactly: the intensity
-/// fit then settles a fraction of a pixel off, the same way for every window that
-/// sees the same edges (0.27 px on a cross 4.6 px wide). Smoothed a little, both
-/// pictures are nearly band-limited and the cubic shifts them faithfully.
-pub(crate) fn smoothed_block(
-    img: &GrayImage,
-    x0: usize,
-    y0: isize,
-    bw: usize,
-    bh: usize,
-) -> Vec<f32> {
-    const R: usize = SMOOTH_RADIUS;
-    let k = smoothing_taps();
-    let (iw, ih) = (img.width(), img.height() as isize);
-    // Each row over the block's columns and R more each way, clamped at the sides,
-    // then smoothed across; R rows more each way, then down. Tap by tap over whole
-    // rows, which the compiler vectorises.
-    let rows = bh + 2 * R;
-    let mut src = vec![0.0f32; bw + 2 * R];
-    let mut across = vec![0.0f32; rows * bw];
-    for r in 0..rows {
-        let yy = (y0 + r as isize - R as isize).clamp(0, ih - 1) as usize;
-        let row = img.row(yy);
-        if x0 >= R && x0 + bw + R <= iw {
-            src.copy_from_slice(&row[x0 - R..x0 + bw + R]);
-        } else {
-            for (i, v) in src.iter_mut().enumerate() {
-                *v = row[(x0 + i).saturating_sub(R).min(iw - 1)];
-            }
-        }
-        let out = &mut across[r * bw..(r + 1) * bw];
-        for (t, &kv) in k.iter().enumerate() {
-            for (o, &sv) in out.iter_mut().zip(&src[t..t + bw]) {
-                *o += kv * sv;
-            }
-        }
-    }
-    let mut out = vec![0.0f32; bh * bw];
-    for v in 0..bh {
-        let o = &mut out[v * bw..(v + 1) * bw];
-        for (t, &kv) in k.iter().enumerate() {
-            for (ov, &av) in o.iter_mut().zip(&across[(v + t) * bw..(v + t + 1) * bw]) {
-                *ov += kv * av;
-            }
-        }
-    }
-    out
-}
-
 /// The sums behind one Gauss–Newton step of [`fit_shift`]: the normal equations of the
 /// model `g·R + o` in `(d, g, o)` and the weighted sum of squared residuals.
 #[derive(Default)]
@@ -1153,7 +1066,7 @@ unsafe fn shift_sums_avx2(
 /// standard deviation follows from the residual and the normal equations.
 ///
 /// The window's pictures are not smoothed as the surface fit's are
-/// ([`smoothed_block`]): on real pairs that lost fine texture (Motorcycle: 1.3 points
+/// ([`support::smoothed_block`]): on real pairs that lost fine texture (Motorcycle: 1.3 points
 /// fewer `ok`, median error 0.22 → 0.25 px) and, without a gate for uniform windows
 /// that none found general, let a toed-in cross board at 60 m match a pixel off.
 #[allow(clippy::too_many_arguments)]

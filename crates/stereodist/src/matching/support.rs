@@ -12,13 +12,17 @@
 use crate::error::{Error, Result};
 use crate::image::GrayImage;
 use crate::matching::{
-    argmin, check_pair, check_range, cubic_taps, parabola, second_minimum, smoothed_block, solve,
-    uniqueness, vertex_value, MatchOptions, PointMatch, Status,
+    argmin, check_pair, check_range, cubic_taps, parabola, second_minimum, solve, uniqueness,
+    vertex_value, MatchOptions, PointMatch, Status,
 };
 use crate::pixel::RightPx;
 
 /// Thresholds of surface matching, in grey levels (0–255) or pixels.
 mod limits {
+    /// Standard deviation of the Gaussian both pictures are smoothed with for the
+    /// surface fit, px: enough to make sharp edges nearly band-limited (measured on
+    /// a rendered cross: 0.27 px of bias unsmoothed, 0.11 at 0.5, 0.02 at 0.7).
+    pub const FIT_SMOOTH_PX: f64 = 0.8;
     /// Largest half-side of the region a surface is grown in, px.
     pub const MAX_HALF_PX: usize = 160;
     /// Smallest number of pixels a grown surface must have to be matched on its own.
@@ -97,6 +101,89 @@ fn local_noise(img: &GrayImage, x0: usize, y0: usize, x1: usize, y1: usize) -> f
     v.select_nth_unstable_by(mid, f32::total_cmp);
     // The second difference of white noise has √6 times its standard deviation.
     v[mid] * 1.4826 / 6f32.sqrt()
+}
+
+/// Half-width of the smoothing kernel, px.
+const SMOOTH_RADIUS: usize = 2;
+
+/// The taps of the Gaussian of [`limits::FIT_SMOOTH_PX`], summing to 1 (computed once).
+fn smoothing_taps() -> &'static [f32; 2 * SMOOTH_RADIUS + 1] {
+    static TAPS: std::sync::OnceLock<[f32; 2 * SMOOTH_RADIUS + 1]> = std::sync::OnceLock::new();
+    TAPS.get_or_init(|| {
+        let s2 = 2.0 * limits::FIT_SMOOTH_PX * limits::FIT_SMOOTH_PX;
+        let mut k = [0.0f32; 2 * SMOOTH_RADIUS + 1];
+        for (i, v) in k.iter_mut().enumerate() {
+            let o = i as f64 - SMOOTH_RADIUS as f64;
+            *v = (-o * o / s2).exp() as f32;
+        }
+        let sum: f32 = k.iter().sum();
+        k.iter_mut().for_each(|v| *v /= sum);
+        k
+    })
+}
+
+/// How much a sigma from smoothed residuals must be widened: the smoothing spreads
+/// each pixel's noise over its neighbours, so the residuals look `1/Σk²` (in two
+/// dimensions, `(Σk²)²` per pixel) times fewer and quieter than they are; a fit that
+/// takes them as independent is that much overconfident in its standard deviation.
+fn smoothing_sigma_gain() -> f64 {
+    1.0 / smoothing_taps()
+        .iter()
+        .map(|&k| (k as f64) * (k as f64))
+        .sum::<f64>()
+}
+
+/// The block of `bw`×`bh` px from `(x0, y0)` of `img` smoothed by a Gaussian of
+/// [`limits::FIT_SMOOTH_PX`], rows and columns clamped to the picture.
+///
+/// Why: a picture sampled from sharp edges (a printed cross, a board's outline, a
+/// rendered scene) is aliased, and no interpolation shifts it exactly: the intensity
+/// fit then settles a fraction of a pixel off, the same way for every window that
+/// sees the same edges (0.27 px on a cross 4.6 px wide). Smoothed a little, both
+/// pictures are nearly band-limited and the cubic shifts them faithfully.
+pub(crate) fn smoothed_block(
+    img: &GrayImage,
+    x0: usize,
+    y0: isize,
+    bw: usize,
+    bh: usize,
+) -> Vec<f32> {
+    const R: usize = SMOOTH_RADIUS;
+    let k = smoothing_taps();
+    let (iw, ih) = (img.width(), img.height() as isize);
+    // Each row over the block's columns and R more each way, clamped at the sides,
+    // then smoothed across; R rows more each way, then down. Tap by tap over whole
+    // rows, which the compiler vectorises.
+    let rows = bh + 2 * R;
+    let mut src = vec![0.0f32; bw + 2 * R];
+    let mut across = vec![0.0f32; rows * bw];
+    for r in 0..rows {
+        let yy = (y0 + r as isize - R as isize).clamp(0, ih - 1) as usize;
+        let row = img.row(yy);
+        if x0 >= R && x0 + bw + R <= iw {
+            src.copy_from_slice(&row[x0 - R..x0 + bw + R]);
+        } else {
+            for (i, v) in src.iter_mut().enumerate() {
+                *v = row[(x0 + i).saturating_sub(R).min(iw - 1)];
+            }
+        }
+        let out = &mut across[r * bw..(r + 1) * bw];
+        for (t, &kv) in k.iter().enumerate() {
+            for (o, &sv) in out.iter_mut().zip(&src[t..t + bw]) {
+                *o += kv * sv;
+            }
+        }
+    }
+    let mut out = vec![0.0f32; bh * bw];
+    for v in 0..bh {
+        let o = &mut out[v * bw..(v + 1) * bw];
+        for (t, &kv) in k.iter().enumerate() {
+            for (ov, &av) in o.iter_mut().zip(&across[(v + t) * bw..(v + t + 1) * bw]) {
+                *ov += kv * av;
+            }
+        }
+    }
+    out
 }
 
 /// The surface under `(x, y)`: grown over the 4-connected pixels whose 3×3 mean differs
@@ -356,7 +443,7 @@ struct Fit {
 /// not pull the answer.
 fn robust_fit(px: &[Px], s: &Support, right: &GrayImage, dy: i32, d0: f64) -> Option<Fit> {
     let width = right.width() as f64;
-    // Both pictures smoothed as for a window's fit ([`smoothed_block`]): the left grey
+    // Both pictures smoothed ([`smoothed_block`]): the left grey
     // levels over the support's rectangle, the right ones over the columns the cubic
     // reaches while the disparity stays within 2 px of `d0` (farther is given up).
     const MOVE: f64 = 2.0;
@@ -426,9 +513,7 @@ fn robust_fit(px: &[Px], s: &Support, right: &GrayImage, dy: i32, d0: f64) -> Op
             disparity: d,
             // Neighbouring residuals are not independent (the lens and the
             // interpolation spread each over about two pixels each way).
-            sigma: limits::RESIDUAL_CORRELATION
-                * crate::matching::smoothing_sigma_gain()
-                * var_d.max(0.0).sqrt(),
+            sigma: limits::RESIDUAL_CORRELATION * smoothing_sigma_gain() * var_d.max(0.0).sqrt(),
             inlier_share: kept / wall.max(1e-9),
             correlation: (1.0 - sse / wsum.max(1e-9) * wall / var_a).max(0.0).sqrt(),
         });
@@ -662,31 +747,28 @@ pub(crate) fn match_on_surface(
     y: usize,
     opts: &MatchOptions,
 ) -> Option<PointMatch> {
-    let s = grow_surface(left, x, y, limits::MAX_HALF_PX)?;
+    let s = surface_at(left, x, y)?;
     Some(match_grown(left, right, x, y, &s, opts))
 }
 
-/// [`match_on_surface`] where `(x, y)` lies in the middle half of the surface's extent
-/// (each way), `None` elsewhere. One disparity fitted over a surface is that of the
-/// middle of its extent whether or not the surface faces the camera, so it stands for
-/// a point there; a point near the outline of a slanted surface is nearer or farther.
-pub(crate) fn match_on_surface_centre(
-    left: &GrayImage,
-    right: &GrayImage,
-    x: usize,
-    y: usize,
-    opts: &MatchOptions,
-) -> Option<PointMatch> {
-    let s = grow_surface(left, x, y, limits::MAX_HALF_PX)?;
-    let central = |p: usize, p0: usize, n: usize| (4 * p).abs_diff(4 * p0 + 2 * n) <= n;
-    if !central(x, s.x0, s.w) || !central(y, s.y0, s.h) {
-        return None;
+/// The surface [`match_on_surface`] matches at `(x, y)`, grown but not yet matched.
+pub(crate) fn surface_at(left: &GrayImage, x: usize, y: usize) -> Option<Support> {
+    grow_surface(left, x, y, limits::MAX_HALF_PX)
+}
+
+impl Support {
+    /// True when `(x, y)` lies in the middle half of the extent (each way). One
+    /// disparity fitted over a surface is that of the middle of its extent whether or
+    /// not the surface faces the camera, so it stands for a point there; a point near
+    /// the outline of a slanted surface is nearer or farther.
+    pub(crate) fn is_central(&self, x: usize, y: usize) -> bool {
+        let central = |p: usize, p0: usize, n: usize| (4 * p).abs_diff(4 * p0 + 2 * n) <= n;
+        central(x, self.x0, self.w) && central(y, self.y0, self.h)
     }
-    Some(match_grown(left, right, x, y, &s, opts))
 }
 
 /// The match of the grown surface `s` under `(x, y)`, back-checked, reported at the point.
-fn match_grown(
+pub(crate) fn match_grown(
     left: &GrayImage,
     right: &GrayImage,
     x: usize,
