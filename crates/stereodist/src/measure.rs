@@ -444,7 +444,7 @@ fn crop_around(
 }
 
 /// Thresholds of the `auto` decision, px.
-mod limits {
+pub(crate) mod limits {
     /// Largest cost volume (pixels × disparities) computed for the whole pair for any
     /// number of points; larger pairs get a dense map around each point instead, unless
     /// there are so many points that the crops would cost more.

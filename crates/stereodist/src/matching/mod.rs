@@ -1086,9 +1086,11 @@ fn fit_shift(
 /// The `bw`×`bh` px of `img` from column `x0`, rows centred on `yc` (all inside).
 fn block(img: &GrayImage, x0: usize, yc: usize, bw: usize, bh: usize) -> Vec<f32> {
     let y0 = yc - bh / 2;
-    (y0..y0 + bh)
-        .flat_map(|y| img.row(y)[x0..x0 + bw].iter().copied())
-        .collect()
+    let mut out = Vec::with_capacity(bw * bh);
+    for y in y0..y0 + bh {
+        out.extend_from_slice(&img.row(y)[x0..x0 + bw]);
+    }
+    out
 }
 
 /// How far [`fit_shift`] may move from where it starts, px: a fit that moves farther

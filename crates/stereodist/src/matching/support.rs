@@ -57,6 +57,9 @@ mod limits {
     /// Bias of an outline-located disparity, px times the support's side in px: the
     /// background mixing into the outline pulls it by about this over the side.
     pub const OUTLINE_BIAS_PX2: f64 = 2.5;
+    /// How many of their joint sigmas the disparities of a support's two halves must
+    /// differ by before the spread counts (see [`super::halves_spread`]).
+    pub const HALVES_SIGNIFICANCE: f64 = 3.0;
     /// How many times the sandwich sigma is widened for residuals correlated between
     /// neighbouring pixels.
     pub const RESIDUAL_CORRELATION: f64 = 2.0;
@@ -405,24 +408,81 @@ fn costs(px: &[Px], s: &Support, right: &GrayImage, dy: i32, d_lo: i32, d_hi: i3
         .iter()
         .map(|p| p.k as f64 * (p.a as f64 - mean_a).powi(2))
         .sum();
-    (d_lo..=d_hi)
-        .map(|d| {
-            let (mut sab, mut sb, mut sbb) = (0.0f64, 0.0f64, 0.0f64);
-            for p in px {
-                let xr = (s.x0 + p.u) as i32 - d;
-                let yr = (s.y0 + p.v) as i32 + dy;
-                let b = right.get(xr as usize, yr as usize) as f64;
-                let k = p.k as f64;
-                sab += k * (p.a as f64 - mean_a) * b;
-                sb += k * b;
-                sbb += k * b * b;
-            }
-            let var_b = (sbb - sb * sb / total).max(0.0);
+    // Pixel by pixel, every candidate at once: candidate `j` (disparity `d_hi − j`)
+    // reads the right row at `x − d_hi + j`, so each pixel adds one contiguous run of
+    // the row to the sums, a loop the compiler vectorises. Each candidate's sums
+    // still add the pixels in their order.
+    let n = (d_hi - d_lo + 1) as usize;
+    let (mut sab, mut sb, mut sbb) = (vec![0.0f64; n], vec![0.0f64; n], vec![0.0f64; n]);
+    for p in px {
+        let x = (s.x0 + p.u) as i32;
+        let row = right.row(((s.y0 + p.v) as i32 + dy) as usize);
+        let run = &row[(x - d_hi) as usize..=(x - d_lo) as usize];
+        let k = p.k as f64;
+        accumulate_run(
+            run,
+            k,
+            k * (p.a as f64 - mean_a),
+            &mut sab,
+            &mut sb,
+            &mut sbb,
+        );
+    }
+    (0..n)
+        .rev()
+        .map(|j| {
+            let var_b = (sbb[j] - sb[j] * sb[j] / total).max(0.0);
             let den = (norm_a * var_b).sqrt();
-            let rho = if den > 1e-9 { sab / den } else { 0.0 };
+            let rho = if den > 1e-9 { sab[j] / den } else { 0.0 };
             (1.0 - rho.clamp(-1.0, 1.0)) as f32
         })
         .collect()
+}
+
+/// One support pixel's terms of [`costs`] for every candidate: `ka · b`, `k · b` and
+/// `k · b · b` with `b` from `run`.
+#[multiversion::multiversion(targets("x86_64+avx2", "x86_64+sse4.2"))]
+fn accumulate_run(run: &[f32], k: f64, ka: f64, sab: &mut [f64], sb: &mut [f64], sbb: &mut [f64]) {
+    for (((&b, ab), s1), s2) in run.iter().zip(sab).zip(sb).zip(sbb) {
+        let b = b as f64;
+        *ab += ka * b;
+        *s1 += k * b;
+        *s2 += k * b * b;
+    }
+}
+
+/// The right picture, smoothed as the fit needs it ([`smoothed_block`]), over the
+/// support's rows (`dy` lower) and the columns the cubic reaches while the disparity
+/// stays within [`RightBlock::MOVE`] of `centre` (farther is given up). Made once for
+/// the fit of a support and of its halves.
+struct RightBlock {
+    data: Vec<f32>,
+    /// First column of `data` in the picture, and its width.
+    x0: usize,
+    w: usize,
+    centre: f64,
+}
+
+impl RightBlock {
+    const MOVE: f64 = 2.0;
+
+    fn new(s: &Support, right: &GrayImage, dy: i32, centre: f64) -> Option<RightBlock> {
+        let width = right.width() as f64;
+        let lo = s.x0 as f64 - centre - Self::MOVE;
+        let hi = (s.x0 + s.w) as f64 - centre + Self::MOVE;
+        let yr0 = s.y0 as i32 + dy;
+        if lo < 2.0 || hi > width - 3.0 || yr0 < 0 {
+            return None;
+        }
+        let x0 = lo.floor() as usize - 1;
+        let w = hi.floor() as usize + 3 - x0;
+        Some(RightBlock {
+            data: smoothed_block(right, x0, yr0 as isize, w, s.h),
+            x0,
+            w,
+            centre,
+        })
+    }
 }
 
 /// Result of the robust intensity fit.
@@ -441,36 +501,29 @@ struct Fit {
 /// residuals (Tukey's biweight at 4.7 robust standard deviations): what the robust fit
 /// drops, the background a box took in or a pixel seen only by the left camera, does
 /// not pull the answer.
-fn robust_fit(px: &[Px], s: &Support, right: &GrayImage, dy: i32, d0: f64) -> Option<Fit> {
-    let width = right.width() as f64;
-    // Both pictures smoothed ([`smoothed_block`]): the left grey
-    // levels over the support's rectangle, the right ones over the columns the cubic
-    // reaches while the disparity stays within 2 px of `d0` (farther is given up).
-    const MOVE: f64 = 2.0;
-    let lo = s.x0 as f64 - d0 - MOVE;
-    let hi = (s.x0 + s.w) as f64 - d0 + MOVE;
-    let yr0 = s.y0 as i32 + dy;
-    if lo < 2.0 || hi > width - 3.0 || yr0 < 0 {
-        return None;
-    }
-    let rx0 = lo.floor() as usize - 1;
-    let rw = hi.floor() as usize + 3 - rx0;
-    let rblock = smoothed_block(right, rx0, yr0 as isize, rw, s.h);
+fn robust_fit(px: &[Px], s: &Support, rb: &RightBlock) -> Option<Fit> {
+    const MOVE: f64 = RightBlock::MOVE;
+    let d0 = rb.centre;
+    let (rblock, rx0, rw) = (&rb.data, rb.x0, rb.w);
     let mut theta = [d0, 1.0, 0.0];
     let mut robust = vec![1.0f64; px.len()];
     let mut last = None;
     for it in 0..10 {
         let [d, g, o] = theta;
-        let mut jtj = [[0.0f64; 3]; 3];
         let mut jtr = [0.0f64; 3];
+        // The upper triangles of `JᵀWJ` and of `Σ w² r² j jᵀ`: 00, 01, 02, 11, 12, 22.
+        let mut n = [0.0f64; 6];
+        let mut m = [0.0f64; 6];
         let (mut sse, mut wsum, mut wall, mut kept) = (0.0, 0.0, 0.0, 0.0);
         let mut res = Vec::with_capacity(px.len());
-        let mut meat = [[0.0f64; 3]; 3];
+        // Every pixel lies the same fraction past a whole pixel, so the cubic's taps
+        // are shared; the bound on the move keeps every tap inside the block.
+        let xs0 = s.x0 as f64 - d;
+        let i0 = xs0.floor();
+        let (cv, cd) = cubic_taps(xs0 - i0);
+        let c0 = i0 as usize - 1 - rx0;
         for (p, &rw_) in px.iter().zip(&robust) {
-            let xs = (s.x0 + p.u) as f64 - d;
-            let i0 = xs.floor();
-            let (cv, cd) = cubic_taps(xs - i0);
-            let c = i0 as usize - 1 - rx0;
+            let c = c0 + p.u;
             let row = &rblock[p.v * rw + c..p.v * rw + c + 4];
             let (mut rv, mut rd) = (0.0, 0.0);
             for t in 0..4 {
@@ -485,22 +538,25 @@ fn robust_fit(px: &[Px], s: &Support, right: &GrayImage, dy: i32, d0: f64) -> Op
             if k <= 0.0 {
                 continue;
             }
-            let j = [-g * rd, rv, 1.0];
-            for a in 0..3 {
-                jtr[a] += k * j[a] * r;
-                for b in 0..3 {
-                    jtj[a][b] += k * j[a] * j[b];
-                }
-            }
-            for a in 0..3 {
-                for b in 0..3 {
-                    meat[a][b] += k * k * r * r * j[a] * j[b];
-                }
+            let (j0, j1) = (-g * rd, rv);
+            let (kr, q) = (k * r, k * k * r * r);
+            jtr[0] += kr * j0;
+            jtr[1] += kr * j1;
+            jtr[2] += kr;
+            for (acc, w) in [(&mut n, k), (&mut m, q)] {
+                acc[0] += w * j0 * j0;
+                acc[1] += w * j0 * j1;
+                acc[2] += w * j0;
+                acc[3] += w * j1 * j1;
+                acc[4] += w * j1;
+                acc[5] += w;
             }
             sse += k * r * r;
             wsum += k;
             kept += p.k as f64;
         }
+        let sym = |a: [f64; 6]| [[a[0], a[1], a[2]], [a[1], a[3], a[4]], [a[2], a[4], a[5]]];
+        let (jtj, meat) = (sym(n), sym(m));
         let step = solve(jtj, jtr)?;
         // The sandwich estimate of the disparity's variance, `(JᵀWJ)⁻¹ (Σ w² r² j jᵀ)
         // (JᵀWJ)⁻¹`: the residuals of a support are anything but alike (flat pixels
@@ -533,6 +589,48 @@ fn robust_fit(px: &[Px], s: &Support, right: &GrayImage, dy: i32, d0: f64) -> Op
     let mut f = last?;
     f.disparity = theta[0];
     Some(f)
+}
+
+/// How far apart the disparities of the support's halves (left and right, top and
+/// bottom) lie, px, when they differ by more than [`limits::HALVES_SIGNIFICANCE`]
+/// times their sigmas; 0 otherwise. A support grown by grey level can take in two
+/// surfaces of the same shade at different depths (a dark object before a dark
+/// shelf), or one slanted surface; the fit over the whole then settles on whichever
+/// has the stronger edges, with a sigma that knows nothing of the other. Halves that
+/// disagree say so, and half their spread is how far the point's own value may lie
+/// from the whole's. It is a model error, not noise, so the sigma takes it in already
+/// divided by the scale every fitted sigma is reported with
+/// ([`crate::measure::reported_sigma`]): reported, it is half the spread.
+fn halves_spread(px: &[Px], s: &Support, right: &GrayImage, dy: i32, whole: &Fit) -> f64 {
+    let rb = RightBlock::new(s, right, dy, whole.disparity);
+    // Which half of a split a pixel lies in: split 0 across the columns, 1 the rows.
+    let second = |p: &Px, split: usize| {
+        if split == 0 {
+            p.u >= s.w / 2
+        } else {
+            p.v >= s.h / 2
+        }
+    };
+    let half = |split: usize, side: bool| -> Option<Fit> {
+        let sub: Vec<Px> = px
+            .iter()
+            .filter(|p| second(p, split) == side)
+            .copied()
+            .collect();
+        (sub.len() >= limits::MIN_REGION_PX)
+            .then(|| robust_fit(&sub, s, rb.as_ref()?))
+            .flatten()
+    };
+    let mut spread = 0.0f64;
+    for split in 0..2 {
+        if let (Some(a), Some(b)) = (half(split, false), half(split, true)) {
+            let apart = (a.disparity - b.disparity).abs();
+            if apart > limits::HALVES_SIGNIFICANCE * a.sigma.hypot(b.sigma) {
+                spread = spread.max(apart);
+            }
+        }
+    }
+    spread
 }
 
 /// `vᵀ M v`.
@@ -693,7 +791,9 @@ pub(crate) fn match_support(
             ..*p
         })
         .collect();
-    if let Some(f) = robust_fit(&px_fit, s, right, dy_best, disparity) {
+    let fit =
+        RightBlock::new(s, right, dy_best, disparity).and_then(|rb| robust_fit(&px_fit, s, &rb));
+    if let Some(f) = &fit {
         if (f.disparity - disparity).abs() <= 1.0 {
             disparity = f.disparity;
         }
@@ -720,6 +820,15 @@ pub(crate) fn match_support(
     } else {
         Status::Ok
     };
+    // Only an answer that would be given is checked by its halves (four more fits).
+    let mut status = status;
+    if let (Status::Ok, Some(f)) = (status, &fit) {
+        let spread = halves_spread(&px_fit, s, right, dy_best, f);
+        sigma = sigma.hypot(spread / 2.0 / crate::measure::limits::SIGMA_SCALE);
+        if sigma > limits::MAX_SIGMA_PX {
+            status = Status::Inconsistent;
+        }
+    }
     let (xc, yc) = (
         s.x0 as f64 + (s.w as f64 - 1.0) / 2.0,
         s.y0 as f64 + (s.h as f64 - 1.0) / 2.0,
@@ -888,4 +997,77 @@ pub fn match_box(
     // The box is the user's selection: it is matched whatever its size, its sigma
     // saying how well.
     Ok(match_support(left, right, &s, opts, 0))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A dark surface inside a bright frame, bright bars on it; the right picture
+    /// shows the columns left of `split` shifted by `d_left` and the rest by
+    /// `d_right` (the nearer one wins where both land), smoothed a little.
+    fn two_depths(d_left: usize, d_right: usize) -> (GrayImage, GrayImage) {
+        let (w, h, split) = (220usize, 90usize, 110usize);
+        let scene = |x: usize, y: usize| -> f32 {
+            let frame = (x == 20 || x == 21 || x == 200 || x == 201) && (15..=75).contains(&y)
+                || (y == 15 || y == 16 || y == 74 || y == 75) && (20..=201).contains(&x);
+            let bar = (30..=60).contains(&y)
+                && [40, 62, 85, 128, 150, 175]
+                    .iter()
+                    .any(|&b| (b..b + 4).contains(&x));
+            if frame || bar {
+                210.0
+            } else {
+                40.0
+            }
+        };
+        let blur = |f: &dyn Fn(usize, usize) -> f32| {
+            GrayImage::from_fn(w, h, |x, y| {
+                let mut s = 0.0;
+                for dy in 0..3 {
+                    for dx in 0..3 {
+                        s += f(
+                            (x + dx).saturating_sub(1).min(w - 1),
+                            (y + dy).saturating_sub(1).min(h - 1),
+                        );
+                    }
+                }
+                s / 9.0
+            })
+        };
+        let left = blur(&scene);
+        let right = blur(&|x, y| {
+            let near = (x + d_right).min(w - 1);
+            if x + d_right >= split {
+                scene(near, y)
+            } else {
+                scene((x + d_left).min(w - 1), y)
+            }
+        });
+        (left, right)
+    }
+
+    fn surface_sigma(d_left: usize, d_right: usize) -> (f64, f64) {
+        let (l, r) = two_depths(d_left, d_right);
+        let opts = MatchOptions {
+            max_disp: 20,
+            ..MatchOptions::default()
+        };
+        let m = match_on_surface(&l, &r, 100, 45, &opts).expect("a surface is grown");
+        (m.disparity_px.unwrap(), m.disparity_sigma_px.unwrap())
+    }
+
+    #[test]
+    fn a_surface_spanning_two_depths_widens_its_sigma() {
+        let (d_one, s_one) = surface_sigma(5, 5);
+        assert!((d_one - 5.0).abs() < 0.1, "one depth: {d_one}");
+        let (d_two, s_two) = surface_sigma(5, 8);
+        // Reported, the sigma is at least half the halves' spread of 3 px.
+        let reported = crate::measure::reported_sigma(s_two);
+        assert!(reported >= 1.4, "two depths: {d_two} ± {reported}");
+        assert!(
+            crate::measure::reported_sigma(s_one) < 0.5,
+            "one depth: ± {s_one}"
+        );
+    }
 }
