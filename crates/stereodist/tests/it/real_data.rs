@@ -45,10 +45,30 @@ pub fn evaluate_points_with(
     max_disp: usize,
     opts: &MeasureOptions,
 ) -> PointStats {
+    evaluate_sample(spec, count, seed, max_disp, opts, false)
+}
+
+/// [`evaluate_points`] on the least textured fifth of the candidates (by the grey
+/// levels' standard deviation in the 9×9 box around each), where people click on
+/// walls, boards and road, as `points_eval.py --sample lowtex`.
+pub fn evaluate_lowtex_points(spec: &str, count: usize, seed: u64, max_disp: usize) -> PointStats {
+    let mut opts = MeasureOptions::default();
+    opts.matching.max_disp = max_disp as i32;
+    evaluate_sample(spec, count, seed, max_disp, &opts, true)
+}
+
+fn evaluate_sample(
+    spec: &str,
+    count: usize,
+    seed: u64,
+    max_disp: usize,
+    opts: &MeasureOptions,
+    lowtex: bool,
+) -> PointStats {
     let case = load_case(spec).unwrap_or_else(|e| panic!("{spec}: {e}"));
     let (w, h) = (case.width, case.height);
     let half = 7;
-    let candidates: Vec<usize> = (0..w * h)
+    let mut candidates: Vec<usize> = (0..w * h)
         .filter(|&i| {
             let (x, y) = (i % w, i / w);
             !case.truth[i].is_nan()
@@ -58,6 +78,30 @@ pub fn evaluate_points_with(
                 && x < w - half
         })
         .collect();
+    if lowtex {
+        let std9 = |i: usize| {
+            let (x, y) = (i % w, i / w);
+            let (mut s, mut s2) = (0.0f64, 0.0f64);
+            for yy in y - 4..=y + 4 {
+                for xx in x - 4..=x + 4 {
+                    let v = case.left.get(xx, yy) as f64;
+                    s += v;
+                    s2 += v * v;
+                }
+            }
+            (s2 / 81.0 - (s / 81.0).powi(2)).max(0.0).sqrt()
+        };
+        let stds: Vec<f64> = candidates.iter().map(|&i| std9(i)).collect();
+        let mut sorted = stds.clone();
+        sorted.sort_by(f64::total_cmp);
+        let cut = sorted[sorted.len() / 5];
+        candidates = candidates
+            .into_iter()
+            .zip(&stds)
+            .filter(|&(_, &s)| s <= cut)
+            .map(|(i, _)| i)
+            .collect();
+    }
     let mut rng = Rng(seed);
     let picks: Vec<usize> = (0..count)
         .map(|_| candidates[rng.below(candidates.len())])
@@ -242,6 +286,14 @@ fn sigma_coverage_on_real_points() {
         };
         let s = evaluate_points(&spec, 150, 3, max_disp);
         report(&spec, &s);
+        let low = evaluate_lowtex_points(&spec, 150, 3, max_disp);
+        report_as(&spec, "least textured fifth", &low);
+        assert!(
+            low.within_2sigma >= SIGMA_MIN_2 && low.within_3sigma >= SIGMA_MIN_3,
+            "{spec}, least textured fifth: {} within 2σ′, {} within 3σ′",
+            low.within_2sigma,
+            low.within_3sigma
+        );
         assert!(
             s.within_2sigma >= SIGMA_MIN_2,
             "{spec}: {}",
@@ -255,6 +307,7 @@ fn sigma_coverage_on_real_points() {
     }
 }
 
-// Measured: 88.8–95.0 % within 2σ′, 95.3–97.2 % within 3σ′ (150 points each).
+// Measured: 88.8–95.0 % within 2σ′, 95.3–97.2 % within 3σ′ (150 points each); on the
+// least textured fifth 88.9–99.2 % and 94.3–99.2 % (KITTI 000000 lowest).
 const SIGMA_MIN_2: f64 = 0.87;
 const SIGMA_MIN_3: f64 = 0.94;
