@@ -8,6 +8,10 @@
 //! result is widened by a thin band so that its outline, the edge that locates it, is
 //! inside. Beyond that band nothing counts: the background across an occluding
 //! outline lies at another depth and would pull the answer towards its own.
+//!
+//! Grey level alone cannot tell two surfaces of one shade apart, so an answer is
+//! checked by its halves: when the left and right (or top and bottom) halves of the
+//! support fit clearly different disparities, the sigma takes in their spread.
 
 use crate::error::{Error, Result};
 use crate::image::GrayImage;
