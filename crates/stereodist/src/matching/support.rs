@@ -811,7 +811,7 @@ pub(crate) fn match_support(
     let at_edge = best == 0 || best + 1 == n;
     let ambiguous =
         unique < limits::MIN_UNIQUENESS || c2 - c1 < crate::matching::limits::ABS_MARGIN;
-    let status = if energy < limits::MIN_EDGE_ENERGY || side < min_side {
+    let mut status = if energy < limits::MIN_EDGE_ENERGY || side < min_side {
         Status::LowTexture
     } else if at_edge {
         Status::OutOfRange
@@ -825,7 +825,6 @@ pub(crate) fn match_support(
         Status::Ok
     };
     // Only an answer that would be given is checked by its halves (four more fits).
-    let mut status = status;
     if let (Status::Ok, Some(f)) = (status, &fit) {
         let spread = halves_spread(&px_fit, s, right, dy_best, f);
         sigma = sigma.hypot(spread / 2.0 / crate::measure::limits::SIGMA_SCALE);
@@ -1041,12 +1040,12 @@ mod tests {
         };
         let left = blur(&scene);
         let right = blur(&|x, y| {
-            let near = (x + d_right).min(w - 1);
-            if x + d_right >= split {
-                scene(near, y)
+            let d = if x + d_right >= split {
+                d_right
             } else {
-                scene((x + d_left).min(w - 1), y)
-            }
+                d_left
+            };
+            scene((x + d).min(w - 1), y)
         });
         (left, right)
     }
