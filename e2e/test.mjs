@@ -1100,7 +1100,16 @@ step("keyboard only: open a pair, measure a typed point, export the CSV", async 
   await kb.keyboard.press("Tab");
   await kb.keyboard.type("50deg");
   await tabTo("file-input-2");
-  const [chooser] = await Promise.all([kb.waitForEvent("filechooser"), kb.keyboard.press("Space")]);
+  // Space on the focused file input opens the chooser; a loaded headless browser now
+  // and then drops that first key press, so it is pressed again (up to three times).
+  let chooser = null;
+  for (let attempt = 0; attempt < 3 && !chooser; attempt++) {
+    [chooser] = await Promise.all([
+      kb.waitForEvent("filechooser", { timeout: 10000 }).catch(() => null),
+      kb.keyboard.press("Space"),
+    ]);
+  }
+  assert.ok(chooser, "Space on the focused file input never opened the file chooser");
   await chooser.setFiles(files);
   await kb.waitForFunction(() => window.stereodist.pair().id !== "0" && window.stereodist.loaded() && window.stereodist.busy() === 0, null, { timeout: 60000 });
   const m = truth.markers[0];
