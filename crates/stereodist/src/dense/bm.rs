@@ -6,7 +6,7 @@
 //! recomputes the row leaving the window rather than storing cost rows.
 
 use super::cost::{inside, CostSource};
-use super::simd::{lanes_fn, simd_fn, Bytes, BYTES, LANES};
+use super::simd::{lanes_fn, simd_fn, Bytes, Lanes, BYTES, LANES};
 use super::{DenseCost, DenseOptions, DisparityMap};
 use rayon::prelude::*;
 
@@ -447,6 +447,9 @@ struct Scratch {
     fold: Vec<u16>,
     /// Per right pixel's chain through the disparities: see [`wta_row`].
     chain: Vec<u16>,
+    /// Per pixel, the chain of the last chunk of a [`sweep`]'s group before that
+    /// pixel updated it: where the next group's chain begins.
+    tail: Vec<u16>,
     /// Per left pixel: its winner, the best and second-best sums, the sums at
     /// `k ± 1`, the lowest sum on its diagonal within the tolerance, and whether the
     /// left-right check passed (0 or 1).
@@ -467,6 +470,11 @@ impl Scratch {
             s: vec![0; w * p.np16],
             fold: vec![0; w * 3 * LANES],
             chain: vec![NONE; p.np16],
+            tail: if p.np16 > GROUP * LANES {
+                vec![NONE; w * LANES]
+            } else {
+                Vec::new()
+            },
             ks: vec![0; w],
             best: vec![0; w],
             second: vec![0; w],
@@ -506,80 +514,50 @@ lanes_fn! {
         disp: &mut [f32], conf: &mut [f32],
     ) {
         let (nd, np) = (p.nd, p.np16);
-        let chunks = np / LANES;
-        let last = (chunks - 1) * LANES;
+        let last = (np / LANES - 1) * LANES;
         let pad = L::iota(last as u16).lt(L::splat(nd as u16)).eq(L::splat(0)).and(L::splat(NONE));
         let check = p.lr.is_some();
         let m = p.lr.unwrap_or(0);
         let at = |x: i64| x.clamp(0, w as i64 - 1) as usize;
-        let byte_sums = wide.is_empty();
-        // lanes o..o + 16 of the column sums from index c
-        let col = |c: usize, o: usize| {
-            if byte_sums {
-                <L::B as Bytes<L>>::load(bytes, c + o).widen().0
-            } else {
-                L::load(wide, c + o)
-            }
-        };
-        let Scratch { s, fold, chain, ks, best, second, lo, hi, near, agree, rmin } = sc;
+        let Scratch { s, fold, chain, tail, ks, best, second, lo, hi, near, agree, rmin } = sc;
         let s = &mut s[..w * np];
-        let chain = &mut chain[..np];
-        chain.fill(NONE);
         rmin.fill(NONE);
-        {
-            let a = &mut s[..np];
-            a.fill(0);
-            for dx in -(r as i64)..=r as i64 {
-                let c = at(dx) * cs;
-                for o in (0..chunks).map(|c| c * LANES) {
-                    L::load(a, o).add(col(c, o)).store(a, o);
-                }
-            }
-        }
-        for x in 0..w {
-            let (prev, cur) = if x == 0 {
-                s[..np].split_at_mut(0)
-            } else {
-                s[(x - 1) * np..(x + 1) * np].split_at_mut(np)
+        let row = Row { wide, bytes, cs, w, r, np, nd, min_disp: p.min_disp, pad };
+        // Groups of up to GROUP chunks, each a sweep over the row with its running sums
+        // and chains in registers.
+        let mut base = 0;
+        while base < np {
+            let n = ((np - base) / LANES).min(GROUP);
+            let g = Sweep {
+                s: &mut s[..],
+                fold: &mut fold[..],
+                chain: &mut chain[..np],
+                tail: &mut tail[..],
+                rmin: &mut rmin[..],
             };
-            let ca = at(x as i64 + r as i64) * cs;
-            let cb = at(x as i64 - r as i64 - 1) * cs;
-            let mut m1 = L::splat(NONE);
-            let mut m2 = L::splat(NONE);
-            let mut c1 = L::splat(0);
-            let mut before = L::splat(NONE);
-            for o in (0..chunks).map(|c| c * LANES) {
-                let mut v = if x == 0 {
-                    L::load(cur, o)
-                } else {
-                    // add − sub in full first: the window sum minus a column may wrap
-                    let v = L::load(prev, o).add(col(ca, o).sub(col(cb, o)));
-                    v.store(cur, o);
-                    v
+            // Monomorphised per group size and per kind of column sums and check, so
+            // that the pixel loop has no branches on them.
+            macro_rules! by_size {
+                ($b:literal, $c:literal) => {
+                    match n {
+                        1 => sweep::<L, 1, $b, $c>(&row, base, g),
+                        2 => sweep::<L, 2, $b, $c>(&row, base, g),
+                        3 => sweep::<L, 3, $b, $c>(&row, base, g),
+                        4 => sweep::<L, 4, $b, $c>(&row, base, g),
+                        5 => sweep::<L, 5, $b, $c>(&row, base, g),
+                        6 => sweep::<L, 6, $b, $c>(&row, base, g),
+                        7 => sweep::<L, 7, $b, $c>(&row, base, g),
+                        _ => sweep::<L, GROUP, $b, $c>(&row, base, g),
+                    }
                 };
-                if o == last {
-                    v = v.or(pad);
-                }
-                if check {
-                    let old = L::load(chain, o);
-                    old.shift_up(before).min(v).store(chain, o);
-                    before = old;
-                }
-                let lt = v.lts(m1);
-                c1 = c1.select(lt, L::splat(o as u16));
-                m2 = m2.min(v.max(m1));
-                m1 = m1.min(v);
             }
-            let f = &mut fold[x * 3 * LANES..][..3 * LANES];
-            m1.store(f, 0);
-            m2.store(f, LANES);
-            c1.store(f, 2 * LANES);
-            if check {
-                let xr = x as i64 - p.min_disp as i64 - (nd as i64 - 1);
-                if xr >= 0 && xr < w as i64 {
-                    rmin[xr as usize] = chain[nd - 1];
-                }
+            match (wide.is_empty(), check) {
+                (true, true) => by_size!(true, true),
+                (true, false) => by_size!(true, false),
+                (false, true) => by_size!(false, true),
+                (false, false) => by_size!(false, false),
             }
+            base += n * LANES;
         }
         if check {
             // The right pixels whose chains end before lane nd − 1.
@@ -632,30 +610,216 @@ lanes_fn! {
         } else {
             agree.fill(1);
         }
-        let (uniq, subpixel, md) = (p.uniqueness_pct as i32, p.subpixel, p.min_disp as f32);
-        let (ks, best, second) = (&ks[..w], &best[..w], &second[..w]);
-        let (lo, hi, agree) = (&lo[..w], &hi[..w], &agree[..w]);
-        let (disp, conf) = (&mut disp[..w], &mut conf[..w]);
-        // Bitwise `&` rather than `&&` throughout: no branches, so the loop vectorises.
-        #[allow(clippy::needless_range_loop)]
-        for x in 0..w {
-            // i32, not u32: AVX2 converts only signed integers to floats.
-            let (k, b, s2) = (ks[x] as i32, best[x] as i32, second[x] as i32);
-            let has2 = s2 < NONE as i32;
-            let unique = !((uniq > 0) & has2 & (s2 * (100 - uniq) < b * 100));
-            let ok = unique & (agree[x] != 0);
-            // parabola_step
-            let (c0, c2) = (lo[x] as i32, hi[x] as i32);
-            let den = c0 + c2 - 2 * b;
-            let curved = subpixel & (k > 0) & (k + 1 < nd as i32) & (den > 0);
-            let step = (c0 - c2) as f32 / (2 * den.max(1)) as f32;
-            let v = k as f32 + if curved { step } else { 0.0 };
-            // uniqueness_confidence
-            let u = (1.0 - b as f32 / s2.max(1) as f32).clamp(0.0, 1.0);
-            let u = if has2 { u } else { 1.0 };
-            let u = if s2 == 0 { 0.0 } else { u };
-            disp[x] = if ok { v + md } else { f32::INFINITY };
-            conf[x] = if ok { u } else { 0.0 };
+        decide(
+            &ks[..w],
+            &best[..w],
+            &second[..w],
+            &lo[..w],
+            &hi[..w],
+            &agree[..w],
+            p,
+            &mut disp[..w],
+            &mut conf[..w],
+        );
+    }
+}
+
+/// The third pass of [`wta_row`]: each pixel's disparity and confidence from its
+/// winner, sums and check, in plain arithmetic. A function of its own so that the
+/// compiler knows the slices do not overlap, which it needs to vectorise the loop.
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn decide(
+    ks: &[u16],
+    best: &[u16],
+    second: &[u16],
+    lo: &[u16],
+    hi: &[u16],
+    agree: &[u16],
+    p: &Wta,
+    disp: &mut [f32],
+    conf: &mut [f32],
+) {
+    let w = disp.len();
+    let (ks, best, second) = (&ks[..w], &best[..w], &second[..w]);
+    let (lo, hi, agree, conf) = (&lo[..w], &hi[..w], &agree[..w], &mut conf[..w]);
+    let (uniq, subpixel, md, nd) = (p.uniqueness_pct as i32, p.subpixel, p.min_disp as f32, p.nd);
+    // Bitwise `&` rather than `&&` throughout: no branches, so the loop vectorises.
+    #[allow(clippy::needless_range_loop)]
+    for x in 0..w {
+        // i32, not u32: AVX2 converts only signed integers to floats.
+        let (k, b, s2) = (ks[x] as i32, best[x] as i32, second[x] as i32);
+        let has2 = s2 < NONE as i32;
+        let unique = !((uniq > 0) & has2 & (s2 * (100 - uniq) < b * 100));
+        let ok = unique & (agree[x] != 0);
+        // parabola_step
+        let (c0, c2) = (lo[x] as i32, hi[x] as i32);
+        let den = c0 + c2 - 2 * b;
+        let curved = subpixel & (k > 0) & (k + 1 < nd as i32) & (den > 0);
+        let step = (c0 - c2) as f32 / (2 * den.max(1)) as f32;
+        let v = k as f32 + if curved { step } else { 0.0 };
+        // uniqueness_confidence
+        let u = (1.0 - b as f32 / s2.max(1) as f32).clamp(0.0, 1.0);
+        let u = if has2 { u } else { 1.0 };
+        let u = if s2 == 0 { 0.0 } else { u };
+        disp[x] = if ok { v + md } else { f32::INFINITY };
+        conf[x] = if ok { u } else { 0.0 };
+    }
+}
+
+/// Chunks of disparities a [`sweep`] holds in registers: sixteen AVX2 registers take
+/// the sums and chains of eight (the default 128 disparities) with some spilling.
+const GROUP: usize = 8;
+
+/// What a [`sweep`] writes (see there), the row's [`Scratch`] buffers.
+struct Sweep<'a> {
+    s: &'a mut [u16],
+    fold: &'a mut [u16],
+    chain: &'a mut [u16],
+    tail: &'a mut [u16],
+    rmin: &'a mut [u16],
+}
+
+/// What every [`sweep`] of a row reads.
+struct Row<'a, L> {
+    wide: &'a [u16],
+    bytes: &'a [u8],
+    cs: usize,
+    w: usize,
+    r: usize,
+    np: usize,
+    nd: usize,
+    min_disp: i32,
+    /// [`NONE`] in the lanes of the last chunk past `nd`.
+    pad: L,
+}
+
+/// The first pass of [`wta_row`] for the `N` chunks from lane `base`, over every
+/// pixel of the row: the window sums `s`, the per-lane minima `fold` (combined with
+/// those of earlier groups), the right pixels' minima `rmin` and, for the next group,
+/// each pixel's chain before it was updated (`tail`). The running sums and chains are
+/// `N`-element arrays that the compiler keeps in registers, with no bounds checks
+/// left inside the pixel loop.
+// The chunk index j also picks the lanes' offset: indexing reads better than zips.
+#[allow(clippy::needless_range_loop)]
+#[inline(always)]
+fn sweep<L: Lanes, const N: usize, const BYTE_SUMS: bool, const CHECK: bool>(
+    row: &Row<L>,
+    base: usize,
+    out: Sweep,
+) {
+    let Sweep {
+        s,
+        fold,
+        chain,
+        tail,
+        rmin,
+    } = out;
+    let Row {
+        wide,
+        bytes,
+        cs,
+        w,
+        r,
+        np,
+        nd,
+        min_disp,
+        pad,
+    } = *row;
+    let (byte_sums, check) = (BYTE_SUMS, CHECK);
+    let at = |x: i64| x.clamp(0, w as i64 - 1) as usize;
+    let span = N * LANES;
+    // The column sums of pixel column c from lane base, and chunk j of them widened.
+    let colv = |c: usize| -> (&[u8], &[u16]) {
+        let o = c * cs + base;
+        if byte_sums {
+            // 32-byte loads for 16 lanes: the sums are padded by BYTES.
+            (&bytes[o..o + span + LANES], &[])
+        } else {
+            (&[], &wide[o..o + span])
+        }
+    };
+    let chunk = |c: (&[u8], &[u16]), j: usize| -> L {
+        if byte_sums {
+            <L::B as Bytes<L>>::load(c.0, j * LANES).widen().0
+        } else {
+            L::load(c.1, j * LANES)
+        }
+    };
+    let first = base == 0;
+    let last_group = base + span == np;
+    // Sums at pixel −1, such that adding pixel 0's entering and leaving columns gives
+    // pixel 0's window (wrapping arithmetic is exact).
+    let mut acc = [L::splat(0); N];
+    for dx in -(r as i64)..=r as i64 {
+        let c = colv(at(dx));
+        for j in 0..N {
+            acc[j] = acc[j].add(chunk(c, j));
+        }
+    }
+    {
+        let (a, b) = (colv(at(r as i64)), colv(at(-(r as i64) - 1)));
+        for j in 0..N {
+            acc[j] = acc[j].sub(chunk(a, j)).add(chunk(b, j));
+        }
+    }
+    let mut ch = [L::splat(NONE); N];
+    // lane nd − 1 in the last chunk
+    let tail_at = nd - 1 - (np - LANES);
+    for x in 0..w {
+        let (a, b) = (
+            colv(at(x as i64 + r as i64)),
+            colv(at(x as i64 - r as i64 - 1)),
+        );
+        let sx = &mut s[x * np + base..][..span];
+        let f = &mut fold[x * 3 * LANES..][..3 * LANES];
+        let (mut m1, mut m2, mut c1) = if first {
+            (L::splat(NONE), L::splat(NONE), L::splat(0))
+        } else {
+            (L::load(f, 0), L::load(f, LANES), L::load(f, 2 * LANES))
+        };
+        let mut before = if first {
+            L::splat(NONE)
+        } else {
+            L::load(tail, x * LANES)
+        };
+        for j in 0..N {
+            // add − sub in full first: the window sum minus a column may wrap
+            let mut v = acc[j].add(chunk(a, j).sub(chunk(b, j)));
+            acc[j] = v;
+            v.store(sx, j * LANES);
+            if last_group && j == N - 1 {
+                v = v.or(pad);
+            }
+            if check {
+                let old = ch[j];
+                ch[j] = old.shift_up(before).min(v);
+                before = old;
+            }
+            let lt = v.lts(m1);
+            c1 = c1.select(lt, L::splat((base + j * LANES) as u16));
+            m2 = m2.min(v.max(m1));
+            m1 = m1.min(v);
+        }
+        m1.store(f, 0);
+        m2.store(f, LANES);
+        c1.store(f, 2 * LANES);
+        if check {
+            if last_group {
+                let xr = x as i64 - min_disp as i64 - (nd as i64 - 1);
+                if xr >= 0 && xr < w as i64 {
+                    let mut t = [0u16; LANES];
+                    ch[N - 1].store(&mut t, 0);
+                    rmin[xr as usize] = t[tail_at];
+                }
+            } else {
+                before.store(tail, x * LANES);
+            }
+        }
+    }
+    if check {
+        for j in 0..N {
+            ch[j].store(chain, base + j * LANES);
         }
     }
 }
@@ -763,6 +927,9 @@ mod tests {
             (29, 9, 0, 5, 9, None, 10),
             // the largest window: byte column sums up to 31 · 8
             (70, 36, 0, 7, 31, Some(1), 0),
+            // more disparities than one sweep holds: two groups, the second partial
+            (190, 10, -2, 157, 5, Some(1), 0),
+            (150, 8, 0, 143, 3, None, 10),
         ] {
             let base: Vec<u8> = (0..(w + 8) * h).map(|_| rnd()).collect();
             let pix = |x: usize, y: usize| base[y * (w + 8) + x / 2 * 2 % (w + 8)];
