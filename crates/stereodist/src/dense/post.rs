@@ -290,109 +290,154 @@ simd_fn! {
 /// Makes invalid every 4-connected region (neighbours within `range` px of each
 /// other) smaller than `min_size` pixels, as OpenCV's `filterSpeckles`.
 ///
-/// Union–find in one scan per band of rows, the bands in parallel, then joined across
-/// their boundaries: the same regions as a flood fill, without its serial walk.
+/// Union–find over runs rather than pixels: each row is cut into runs of valid
+/// pixels joined to their left neighbour (rows in parallel), a run joins the runs of
+/// the row above that it touches through one joined pixel (bands of rows in
+/// parallel, then their boundaries), and a region's size is the sum of its runs'
+/// lengths. A disparity map's regions are long runs, so this touches most pixels
+/// only in the row scan: the same regions as a flood fill, without its serial walk
+/// or a label per pixel.
 pub(crate) fn filter_speckles(map: &mut DisparityMap, min_size: usize, range: f32) {
     let (w, h) = (map.width, map.height);
-    if w == 0 || h == 0 || w * h >= ROOT as usize {
+    if w == 0 || h == 0 || w * h > u32::MAX as usize {
         return;
     }
-    // `parent[i]`: another pixel of the same region, or at its root `ROOT | size`
-    // (`ROOT` alone, size 0, at the invalid pixels).
-    let mut parent = vec![0u32; w * h];
     let data = &map.data;
-    let joins = |a: usize, b: usize| {
-        data[a].is_finite() && data[b].is_finite() && (data[a] - data[b]).abs() <= range
+    let row = |y: usize| &data[y * w..(y + 1) * w];
+    let runs: Vec<Vec<(u32, u32)>> = (0..h)
+        .into_par_iter()
+        .map(|y| row_runs(row(y), range))
+        .collect();
+    // `first[y]`: the index of row y's first run among all runs.
+    let mut first = Vec::with_capacity(h + 1);
+    first.push(0usize);
+    for r in &runs {
+        first.push(first.last().unwrap() + r.len());
+    }
+    let n = first[h];
+    let mut parent: Vec<u32> = (0..n as u32).collect();
+    let mut size: Vec<u32> = runs.iter().flatten().map(|&(a, b)| b - a).collect();
+    let joins = |y: usize, parent: &mut [u32], size: &mut [u32], base: usize| {
+        join_rows(
+            (row(y - 1), &runs[y - 1], first[y - 1]),
+            (row(y), &runs[y], first[y]),
+            range,
+            &mut |i, j| union(parent, size, base, i, j),
+        );
     };
-    let band = h.div_ceil(rayon::current_num_threads()).max(32) * w;
-    parent
-        .par_chunks_mut(band)
-        .enumerate()
-        .for_each(|(k, parent)| {
-            let base = k * band;
-            for i in (0..parent.len()).step_by(w) {
-                for x in 0..w {
-                    let g = base + i + x;
-                    if !data[g].is_finite() {
-                        parent[i + x] = ROOT;
-                        continue;
-                    }
-                    // Most pixels join their left neighbour's region: no union needed.
-                    if x > 0 && joins(g, g - 1) {
-                        let r = find(parent, base, g - 1);
-                        parent[i + x] = r as u32;
-                        parent[r - base] += 1;
-                    } else {
-                        parent[i + x] = ROOT | 1;
-                    }
-                    if i > 0 && joins(g, g - w) {
-                        union(parent, base, g, g - w);
-                    }
-                }
+    // Bands of rows in parallel, each on its own runs' slice of `parent` and `size`.
+    let band = h.div_ceil(rayon::current_num_threads()).max(32);
+    {
+        let mut jobs = Vec::new();
+        let (mut p, mut s) = (&mut parent[..], &mut size[..]);
+        for y0 in (0..h).step_by(band) {
+            let y1 = (y0 + band).min(h);
+            let (bp, rest_p) = p.split_at_mut(first[y1] - first[y0]);
+            let (bs, rest_s) = s.split_at_mut(first[y1] - first[y0]);
+            jobs.push((y0, y1, bp, bs));
+            (p, s) = (rest_p, rest_s);
+        }
+        jobs.into_par_iter().for_each(|(y0, y1, bp, bs)| {
+            for y in y0 + 1..y1 {
+                joins(y, bp, bs, first[y0]);
             }
         });
-    for y in (band / w..h).step_by(band / w) {
-        for x in 0..w {
-            let g = y * w + x;
-            if joins(g, g - w) {
-                union(&mut parent, 0, g, g - w);
-            }
-        }
     }
-    let parent = &parent;
+    for y in (band..h).step_by(band) {
+        joins(y, &mut parent, &mut size, 0);
+    }
+    let (parent, size) = (&parent, &size);
+    let root = |mut i: usize| {
+        while parent[i] as usize != i {
+            i = parent[i] as usize;
+        }
+        i
+    };
     map.data
         .par_chunks_mut(w)
         .zip(map.confidence.par_chunks_mut(w))
         .enumerate()
         .for_each(|(y, (d, c))| {
-            for x in 0..w {
-                if !d[x].is_finite() {
-                    continue;
-                }
-                let mut r = y * w + x;
-                while parent[r] & ROOT == 0 {
-                    r = parent[r] as usize;
-                }
-                if ((parent[r] & !ROOT) as usize) < min_size {
-                    d[x] = f32::INFINITY;
-                    c[x] = 0.0;
+            for (k, &(a, b)) in runs[y].iter().enumerate() {
+                if (size[root(first[y] + k)] as usize) < min_size {
+                    let (a, b) = (a as usize, b as usize);
+                    d[a..b].fill(f32::INFINITY);
+                    c[a..b].fill(0.0);
                 }
             }
         });
 }
 
-/// The flag of a region's root in [`filter_speckles`]'s `parent`.
-const ROOT: u32 = 1 << 31;
+/// The runs `[a, b)` of a row: maximal spans of valid pixels, each within `range` of
+/// its left neighbour.
+fn row_runs(d: &[f32], range: f32) -> Vec<(u32, u32)> {
+    let mut runs = Vec::new();
+    let mut start = None;
+    for x in 0..d.len() {
+        let valid = d[x].is_finite();
+        match start {
+            Some(a) if !valid || (d[x] - d[x - 1]).abs() > range => {
+                runs.push((a, x as u32));
+                start = valid.then_some(x as u32);
+            }
+            None if valid => start = Some(x as u32),
+            _ => {}
+        }
+    }
+    if let Some(a) = start {
+        runs.push((a, d.len() as u32));
+    }
+    runs
+}
 
-/// The root of pixel `g`'s region (global indices; `parent` begins at pixel `base`),
-/// halving the path walked.
-#[inline(always)]
-fn find(parent: &mut [u32], base: usize, mut g: usize) -> usize {
-    loop {
-        let p = parent[g - base];
-        if p & ROOT != 0 {
-            return g;
+/// Calls `join(i, j)` (global run indices) for each run `i` of the upper row and `j` of
+/// the lower row that touch through a pixel whose values differ by at most `range`:
+/// the two rows' runs are walked together in order of position.
+fn join_rows(
+    (up, up_runs, up_first): (&[f32], &[(u32, u32)], usize),
+    (down, down_runs, down_first): (&[f32], &[(u32, u32)], usize),
+    range: f32,
+    join: &mut impl FnMut(usize, usize),
+) {
+    let (mut i, mut j) = (0, 0);
+    while i < up_runs.len() && j < down_runs.len() {
+        let ((a0, a1), (b0, b1)) = (up_runs[i], down_runs[j]);
+        let (lo, hi) = (a0.max(b0) as usize, a1.min(b1) as usize);
+        if (lo..hi).any(|x| (up[x] - down[x]).abs() <= range) {
+            join(up_first + i, down_first + j);
         }
-        let gp = parent[p as usize - base];
-        if gp & ROOT != 0 {
-            return p as usize;
+        if a1 <= b1 {
+            i += 1;
+        } else {
+            j += 1;
         }
-        parent[g - base] = gp;
-        g = gp as usize;
     }
 }
 
-/// Joins the regions of the pixels `a` and `b`, the smaller under the larger.
+/// Joins the regions of runs `a` and `b` (global indices; `parent` and `size` begin at
+/// run `base`), the smaller under the larger, halving the paths walked.
 #[inline(always)]
-fn union(parent: &mut [u32], base: usize, a: usize, b: usize) {
-    let (ra, rb) = (find(parent, base, a), find(parent, base, b));
+fn union(parent: &mut [u32], size: &mut [u32], base: usize, a: usize, b: usize) {
+    let mut find = |mut i: usize| loop {
+        let p = parent[i - base] as usize;
+        if p == i {
+            return i;
+        }
+        let gp = parent[p - base];
+        parent[i - base] = gp;
+        i = gp as usize;
+    };
+    let (ra, rb) = (find(a), find(b));
     if ra == rb {
         return;
     }
-    let (sa, sb) = (parent[ra - base] & !ROOT, parent[rb - base] & !ROOT);
-    let (big, small) = if sa >= sb { (ra, rb) } else { (rb, ra) };
-    parent[big - base] = ROOT | (sa + sb);
+    let (big, small) = if size[ra - base] >= size[rb - base] {
+        (ra, rb)
+    } else {
+        (rb, ra)
+    };
     parent[small - base] = big as u32;
+    size[big - base] += size[small - base];
 }
 
 /// A pixel is plain when the grey levels of its 3×3 neighbourhood span at most this
