@@ -288,7 +288,15 @@ simd_fn! {
         let avx2 = super::simd::has_avx2();
         let mut span_a = vec![0u8; np];
         let mut span_s = vec![0u8; np];
+        // The pixels whose disparities all fall inside the right picture, in one call
+        // for the whole span when a kernel for this many lanes exists.
+        let (x0, x1) = ((min_disp as i64 + nd as i64 - 1).max(0), (w as i64 + min_disp as i64).min(w as i64));
+        let interior = if x1 > x0 { x0 as usize..x1 as usize } else { 0..0 };
+        let done = avx2 && census_interior(col, l_add, r_add, l_sub, r_sub, interior.clone(), min_disp, np);
         for (x, c) in col.chunks_exact_mut(np).enumerate() {
+            if done && interior.contains(&x) {
+                continue;
+            }
             let (lo, hi) = inside(x, w, min_disp, nd);
             // right pixel x − min_disp − k is reversed index w − 1 − x + min_disp + k
             let jb = w as i64 - 1 - x as i64 + min_disp as i64;
@@ -376,9 +384,32 @@ fn census_lanes(c: &mut [u8], la: u8, ra: &[u8], ls: u8, rs: &[u8], sub: bool, a
 #[target_feature(enable = "avx2")]
 #[inline]
 unsafe fn census_lanes_avx2(c: &mut [u8], la: u8, ra: &[u8], ls: u8, rs: &[u8], sub: bool) {
-    use std::arch::x86_64::*;
     let n = c.len();
     assert!(n % LANES == 0 && ra.len() >= n && rs.len() >= n);
+    let (cp, ra, rs) = (c.as_mut_ptr(), ra.as_ptr(), rs.as_ptr());
+    if sub {
+        census_lanes_raw::<0, true>(cp, n, la, ra, ls, rs);
+    } else {
+        census_lanes_raw::<0, false>(cp, n, la, ra, ls, rs);
+    }
+}
+
+/// [`census_lanes`] on pointers, for `N16` chunks of 16 lanes (`n` lanes when `N16`
+/// is 0), subtracting when `SUB`. Safety: AVX2, and `n` (or `16·N16`) bytes at `cp`,
+/// `ra` and, when `SUB`, `rs`.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+#[inline]
+unsafe fn census_lanes_raw<const N16: usize, const SUB: bool>(
+    cp: *mut u8,
+    n: usize,
+    la: u8,
+    ra: *const u8,
+    ls: u8,
+    rs: *const u8,
+) {
+    use std::arch::x86_64::*;
+    let n = if N16 > 0 { N16 * LANES } else { n };
     let lut = _mm256_setr_epi8(
         0, 1, 1, 2, 1, 2, 2, 3, 1, 2, 2, 3, 2, 3, 3, 4, 0, 1, 1, 2, 1, 2, 2, 3, 1, 2, 2, 3, 2, 3,
         3, 4,
@@ -391,7 +422,6 @@ unsafe fn census_lanes_avx2(c: &mut [u8], la: u8, ra: &[u8], ls: u8, rs: &[u8], 
         )
     };
     let (va, vs) = (_mm256_set1_epi8(la as i8), _mm256_set1_epi8(ls as i8));
-    let cp = c.as_mut_ptr();
     let mut i = 0;
     while i < n {
         // 32 lanes, or the last 16 (the upper half then unused)
@@ -403,10 +433,10 @@ unsafe fn census_lanes_avx2(c: &mut [u8], la: u8, ra: &[u8], ls: u8, rs: &[u8], 
                 _mm256_castsi128_si256(_mm_loadu_si128(p as *const __m128i))
             }
         };
-        let mut d = pop(_mm256_xor_si256(va, load(ra.as_ptr().add(i))));
-        if sub {
+        let mut d = pop(_mm256_xor_si256(va, load(ra.add(i))));
+        if SUB {
             // the difference of two costs ≤ 8 in a signed byte
-            d = _mm256_sub_epi8(d, pop(_mm256_xor_si256(vs, load(rs.as_ptr().add(i)))));
+            d = _mm256_sub_epi8(d, pop(_mm256_xor_si256(vs, load(rs.add(i)))));
         }
         // the true sums stay in 0..=248, so wrapping byte arithmetic is exact
         if two {
@@ -420,6 +450,102 @@ unsafe fn census_lanes_avx2(c: &mut [u8], la: u8, ra: &[u8], ls: u8, rs: &[u8], 
             );
         }
         i += if two { 32 } else { 16 };
+    }
+}
+
+/// [`census_update`]'s pixels `xs`, all of whose disparities fall inside the right
+/// picture, with the lane count fixed at compile time (so that each pixel's chunks
+/// unroll) and no bounds checks inside the pixel loop. False, doing nothing, when no
+/// kernel fits `np` or the CPU lacks AVX2.
+#[allow(clippy::too_many_arguments)]
+fn census_interior(
+    col: &mut [u8],
+    l_add: &[u8],
+    r_add: &[u8],
+    l_sub: &[u8],
+    r_sub: &[u8],
+    xs: std::ops::Range<usize>,
+    min_disp: i32,
+    np: usize,
+) -> bool {
+    #[cfg(target_arch = "x86_64")]
+    {
+        if xs.is_empty() || !super::simd::has_avx2() {
+            return xs.is_empty();
+        }
+        let w = l_add.len();
+        let sub = !l_sub.is_empty();
+        // reversed index of pixel x's k = 0: w − 1 − x + min_disp, decreasing with x
+        let jb = |x: usize| (w as i64 - 1 - x as i64 + min_disp as i64) as usize;
+        let last = xs.end - 1;
+        assert!(xs.end <= w && col.len() >= xs.end * np);
+        assert!(w as i64 - 1 - last as i64 + min_disp as i64 >= 0);
+        assert!(r_add.len() >= jb(xs.start) + np);
+        assert!(!sub || (l_sub.len() >= xs.end && r_sub.len() >= jb(xs.start) + np));
+        macro_rules! run {
+            ($n:literal, $sub:literal) => {{
+                #[target_feature(enable = "avx2")]
+                unsafe fn go(
+                    col: &mut [u8],
+                    l_add: &[u8],
+                    r_add: &[u8],
+                    l_sub: &[u8],
+                    r_sub: &[u8],
+                    xs: std::ops::Range<usize>,
+                    jb0: usize,
+                ) {
+                    let np = $n * LANES;
+                    for x in xs {
+                        // jb0 = jb(0) ≥ x for every x of the span (asserted above)
+                        let j = jb0 - x;
+                        let ls = if $sub { *l_sub.get_unchecked(x) } else { 0 };
+                        let rs = if $sub {
+                            r_sub.as_ptr().add(j)
+                        } else {
+                            std::ptr::null()
+                        };
+                        census_lanes_raw::<$n, $sub>(
+                            col.as_mut_ptr().add(x * np),
+                            np,
+                            *l_add.get_unchecked(x),
+                            r_add.as_ptr().add(j),
+                            ls,
+                            rs,
+                        );
+                    }
+                }
+                // SAFETY: AVX2 was checked; every index the loop forms was bounded by
+                // the assertions: x < w ≤ len of the left rows, (x + 1)·np ≤ col.len(),
+                // j + np ≤ jb(xs.start) + np ≤ len of the right rows, and j ≥ 0.
+                unsafe { go(col, l_add, r_add, l_sub, r_sub, xs, jb(0)) };
+                true
+            }};
+        }
+        macro_rules! by_size {
+            ($sub:literal) => {
+                match np / LANES {
+                    1 => run!(1, $sub),
+                    2 => run!(2, $sub),
+                    3 => run!(3, $sub),
+                    4 => run!(4, $sub),
+                    5 => run!(5, $sub),
+                    6 => run!(6, $sub),
+                    7 => run!(7, $sub),
+                    8 => run!(8, $sub),
+                    _ => false,
+                }
+            };
+        }
+        if sub {
+            by_size!(true)
+        } else {
+            by_size!(false)
+        }
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        let _ = (col, l_add, r_add, l_sub, r_sub, min_disp, np);
+        xs.is_empty()
     }
 }
 
@@ -927,6 +1053,9 @@ mod tests {
             (29, 9, 0, 5, 9, None, 10),
             // the largest window: byte column sums up to 31 · 8
             (70, 36, 0, 7, 31, Some(1), 0),
+            // seven and eight chunks of 16 disparities (the default range)
+            (140, 9, 0, 99, 5, Some(1), 0),
+            (160, 8, 1, 128, 7, Some(2), 0),
             // more disparities than one sweep holds: two groups, the second partial
             (190, 10, -2, 157, 5, Some(1), 0),
             (150, 8, 0, 143, 3, None, 10),
