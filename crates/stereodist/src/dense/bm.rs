@@ -29,15 +29,15 @@ const OFFSETS: [(i64, i64); 8] = [
     (2, 2),
 ];
 
-/// The census bytes of a picture, rows of `stride` bytes (the right picture's rows
-/// reversed and padded at the end, so that every lane of a pixel's chunks reads
-/// inside its row). Borders replicate the edge pixels.
-fn census8(img: &[u8], w: usize, h: usize, stride: usize, reverse: bool) -> Vec<u8> {
+/// The census bytes of a picture, rows of `stride` bytes, each row's `w` bytes from
+/// `front` (the right picture's rows reversed and padded on both sides, so that every
+/// lane of a pixel's chunks reads inside its row). Borders replicate the edge pixels.
+fn census8(img: &[u8], w: usize, h: usize, stride: usize, front: usize, reverse: bool) -> Vec<u8> {
     const R: usize = 2;
     let mut out = vec![0u8; stride * h];
     out.par_chunks_mut(stride).enumerate().for_each(|(y, row)| {
         let mut pad = vec![0u8; w + 2 * R];
-        let bits = &mut row[..w];
+        let bits = &mut row[front..front + w];
         let centre = &img[y * w..(y + 1) * w];
         for (b, &(dx, dy)) in OFFSETS.iter().enumerate() {
             let yy = (y as i64 + dy).clamp(0, h as i64 - 1) as usize;
@@ -65,11 +65,12 @@ simd_fn! {
 
 /// Where a band's cost rows come from.
 enum Costs {
-    /// Census bytes: `left[y·w + x]`, `right_rev[y·rs + w − 1 − x]`.
+    /// Census bytes: `left[y·w + x]`, `right_rev[y·rs + front + w − 1 − x]`.
     Census {
         left: Vec<u8>,
         right_rev: Vec<u8>,
         rs: usize,
+        front: usize,
     },
     /// Any other cost, one row at a time.
     Rows(CostSource),
@@ -110,15 +111,20 @@ pub(crate) fn run(
     };
     let costs = match kind {
         DenseCost::Census => {
-            let rs = w + g.np;
+            // Pixel x's lanes read reversed indices front + w − 1 − x + min_disp + k,
+            // k < np: from front + min_disp (x = w − 1) to front + w − 1 + min_disp + np
+            // (x = 0).
+            let front = (-opts.min_disp).max(0) as usize;
+            let rs = front + w + opts.min_disp.max(0) as usize + g.np;
             let (left, right_rev) = rayon::join(
-                || census8(left, w, h, w, false),
-                || census8(right, w, h, rs, true),
+                || census8(left, w, h, w, 0, false),
+                || census8(right, w, h, rs, front, true),
             );
             Costs::Census {
                 left,
                 right_rev,
                 rs,
+                front,
             }
         }
         DenseCost::BirchfieldTomasi => {
@@ -240,6 +246,7 @@ fn update(
             left,
             right_rev,
             rs,
+            front,
         } => {
             fn rowl(p: &[u8], y: usize, w: usize) -> &[u8] {
                 &p[y * w..(y + 1) * w]
@@ -255,6 +262,7 @@ fn update(
                 g.min_disp,
                 g.nd,
                 g.np,
+                *front,
             );
         }
         Costs::Rows(src) => {
@@ -277,62 +285,34 @@ const OUTSIDE_C: u8 = 3;
 simd_fn! {
     /// Adds the census costs of one row to the column sums `col[x·np + k]` and, unless
     /// `l_sub` is empty, subtracts those of another: `l_*` a row of the left census,
-    /// `r_*` the same row of the right one, reversed and padded.
+    /// `r_*` the same row of the right one, reversed and padded (see [`Costs`]).
+    ///
+    /// Lanes outside the right picture cost [`OUTSIDE_C`], added once when a row
+    /// enters without one leaving (the same lanes are outside in every row) and
+    /// masked out otherwise.
     fn census_update(
         col: &mut [u8],
         l_add: &[u8], r_add: &[u8], l_sub: &[u8], r_sub: &[u8],
-        min_disp: i32, nd: usize, np: usize,
+        min_disp: i32, nd: usize, np: usize, front: usize,
     ) {
         let w = l_add.len();
         let sub = !l_sub.is_empty();
         let avx2 = super::simd::has_avx2();
-        let mut span_a = vec![0u8; np];
-        let mut span_s = vec![0u8; np];
         // The pixels whose disparities all fall inside the right picture, in one call
         // for the whole span when a kernel for this many lanes exists.
         let (x0, x1) = ((min_disp as i64 + nd as i64 - 1).max(0), (w as i64 + min_disp as i64).min(w as i64));
         let interior = if x1 > x0 { x0 as usize..x1 as usize } else { 0..0 };
-        let done = avx2 && census_interior(col, l_add, r_add, l_sub, r_sub, interior.clone(), min_disp, np);
+        let jb = |x: usize| (front as i64 + w as i64 - 1 - x as i64 + min_disp as i64) as usize;
+        let done = avx2 && census_interior(col, l_add, r_add, l_sub, r_sub, interior.clone(), jb(0), np);
         for (x, c) in col.chunks_exact_mut(np).enumerate() {
             if done && interior.contains(&x) {
                 continue;
             }
             let (lo, hi) = inside(x, w, min_disp, nd);
-            // right pixel x − min_disp − k is reversed index w − 1 − x + min_disp + k
-            let jb = w as i64 - 1 - x as i64 + min_disp as i64;
-            if lo == 0 && hi == nd {
-                let j0 = jb as usize;
-                let (ls, rs) = if sub {
-                    (l_sub[x], &r_sub[j0..j0 + np])
-                } else {
-                    (0, &r_add[j0..j0 + np])
-                };
-                census_lanes(c, l_add[x], &r_add[j0..j0 + np], ls, rs, sub, avx2);
-                continue;
-            }
-            // Near the borders: the lanes inside the right picture into a span, the
-            // others equal to the left census so that they cost nothing; the outside
-            // cost of those lanes is added once, when a row enters without one
-            // leaving (the same lanes are outside in every row).
-            let span = |l: u8, r: &[u8], span: &mut [u8]| {
-                span.fill(l);
-                if hi > lo {
-                    let j = (jb + lo as i64) as usize;
-                    span[lo..hi].copy_from_slice(&r[j..j + hi - lo]);
-                }
-            };
-            span(l_add[x], r_add, &mut span_a);
-            if sub {
-                span(l_sub[x], r_sub, &mut span_s);
-            }
-            census_lanes(c, l_add[x], &span_a, l_sub.get(x).copied().unwrap_or(0), &span_s, sub, avx2);
-            if !sub {
-                for (k, v) in c[..nd].iter_mut().enumerate() {
-                    if k < lo || k >= hi {
-                        *v = v.wrapping_add(OUTSIDE_C);
-                    }
-                }
-            }
+            // right pixel x − min_disp − k is reversed index jb(x) + k
+            let j = jb(x);
+            let (ls, rs) = if sub { (l_sub[x], &r_sub[j..j + np]) } else { (0, &[][..]) };
+            census_lanes(c, l_add[x], &r_add[j..j + np], ls, rs, (lo, hi), avx2);
         }
     }
 }
@@ -357,18 +337,37 @@ simd_fn! {
     }
 }
 
-/// `c[i] += popcount(la ^ ra[i]) − popcount(ls ^ rs[i])` (the second term only when
-/// `sub`), for the `c.len()` lanes of one pixel (a multiple of 16); `avx2`: what
+/// `c[i] += popcount(la ^ ra[i]) − popcount(ls ^ rs[i])` (the second term unless `rs`
+/// is empty) for the lanes `i` in `lo..hi`, and [`OUTSIDE_C`] for the others when
+/// nothing is subtracted; `c.len()` lanes, a multiple of 16; `avx2`: what
 /// [`super::simd::has_avx2`] said, asked once per row.
 #[inline(always)]
-fn census_lanes(c: &mut [u8], la: u8, ra: &[u8], ls: u8, rs: &[u8], sub: bool, avx2: bool) {
+fn census_lanes(
+    c: &mut [u8],
+    la: u8,
+    ra: &[u8],
+    ls: u8,
+    rs: &[u8],
+    (lo, hi): (usize, usize),
+    avx2: bool,
+) {
+    let n = c.len();
+    let sub = !rs.is_empty();
+    assert!(n % LANES == 0 && ra.len() >= n && (!sub || rs.len() >= n));
     #[cfg(target_arch = "x86_64")]
     if avx2 {
-        // SAFETY: the CPU has AVX2; the slices hold c.len() elements (checked).
-        unsafe { census_lanes_avx2(c, la, ra, ls, rs, sub) };
+        let (cp, ra, rsp) = (c.as_mut_ptr(), ra.as_ptr(), rs.as_ptr());
+        // SAFETY: the CPU has AVX2; the slices hold n elements (asserted).
+        unsafe {
+            if sub {
+                census_lanes_raw::<0, true>(cp, n, la, ra, ls, rsp, Some((lo, hi)));
+            } else {
+                census_lanes_raw::<0, false>(cp, n, la, ra, ls, rsp, Some((lo, hi)));
+            }
+        }
         return;
     }
-    let n = c.len();
+    let _ = avx2;
     for i in 0..n {
         let a = (la ^ ra[i]).count_ones() as u8;
         let s = if sub {
@@ -376,27 +375,19 @@ fn census_lanes(c: &mut [u8], la: u8, ra: &[u8], ls: u8, rs: &[u8], sub: bool, a
         } else {
             0
         };
-        c[i] = c[i].wrapping_add(a).wrapping_sub(s);
-    }
-}
-
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
-#[inline]
-unsafe fn census_lanes_avx2(c: &mut [u8], la: u8, ra: &[u8], ls: u8, rs: &[u8], sub: bool) {
-    let n = c.len();
-    assert!(n % LANES == 0 && ra.len() >= n && rs.len() >= n);
-    let (cp, ra, rs) = (c.as_mut_ptr(), ra.as_ptr(), rs.as_ptr());
-    if sub {
-        census_lanes_raw::<0, true>(cp, n, la, ra, ls, rs);
-    } else {
-        census_lanes_raw::<0, false>(cp, n, la, ra, ls, rs);
+        let inside = i >= lo && i < hi;
+        c[i] = c[i].wrapping_add(match (inside, sub) {
+            (true, _) => a.wrapping_sub(s),
+            (false, false) => OUTSIDE_C,
+            (false, true) => 0,
+        });
     }
 }
 
 /// [`census_lanes`] on pointers, for `N16` chunks of 16 lanes (`n` lanes when `N16`
-/// is 0), subtracting when `SUB`. Safety: AVX2, and `n` (or `16·N16`) bytes at `cp`,
-/// `ra` and, when `SUB`, `rs`.
+/// is 0), subtracting when `SUB`; every lane inside the right picture unless
+/// `bounds` says which are. Safety: AVX2, and `n` (or `16·N16`) bytes at `cp`, `ra`
+/// and, when `SUB`, `rs`.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
 #[inline]
@@ -407,6 +398,7 @@ unsafe fn census_lanes_raw<const N16: usize, const SUB: bool>(
     ra: *const u8,
     ls: u8,
     rs: *const u8,
+    bounds: Option<(usize, usize)>,
 ) {
     use std::arch::x86_64::*;
     let n = if N16 > 0 { N16 * LANES } else { n };
@@ -422,6 +414,10 @@ unsafe fn census_lanes_raw<const N16: usize, const SUB: bool>(
         )
     };
     let (va, vs) = (_mm256_set1_epi8(la as i8), _mm256_set1_epi8(ls as i8));
+    let idx = _mm256_setr_epi8(
+        0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15, 16, 17, 18, 19, 20, 21, 22, 23, 24,
+        25, 26, 27, 28, 29, 30, 31,
+    );
     let mut i = 0;
     while i < n {
         // 32 lanes, or the last 16 (the upper half then unused)
@@ -437,6 +433,19 @@ unsafe fn census_lanes_raw<const N16: usize, const SUB: bool>(
         if SUB {
             // the difference of two costs ≤ 8 in a signed byte
             d = _mm256_sub_epi8(d, pop(_mm256_xor_si256(vs, load(rs.add(i)))));
+        }
+        if let Some((lo, hi)) = bounds {
+            // this chunk's lanes j with lo ≤ i + j < hi, the bounds clamped to 0..=32
+            let rel = |b: usize| b.saturating_sub(i).min(32) as i8;
+            let above_lo = _mm256_cmpgt_epi8(idx, _mm256_set1_epi8(rel(lo) - 1));
+            let below_hi = _mm256_cmpgt_epi8(_mm256_set1_epi8(rel(hi)), idx);
+            let inside = _mm256_and_si256(above_lo, below_hi);
+            let outside = if SUB {
+                _mm256_setzero_si256()
+            } else {
+                _mm256_set1_epi8(OUTSIDE_C as i8)
+            };
+            d = _mm256_blendv_epi8(outside, d, inside);
         }
         // the true sums stay in 0..=248, so wrapping byte arithmetic is exact
         if two {
@@ -465,7 +474,7 @@ fn census_interior(
     l_sub: &[u8],
     r_sub: &[u8],
     xs: std::ops::Range<usize>,
-    min_disp: i32,
+    jb0: usize,
     np: usize,
 ) -> bool {
     #[cfg(target_arch = "x86_64")]
@@ -475,13 +484,11 @@ fn census_interior(
         }
         let w = l_add.len();
         let sub = !l_sub.is_empty();
-        // reversed index of pixel x's k = 0: w − 1 − x + min_disp, decreasing with x
-        let jb = |x: usize| (w as i64 - 1 - x as i64 + min_disp as i64) as usize;
-        let last = xs.end - 1;
-        assert!(xs.end <= w && col.len() >= xs.end * np);
-        assert!(w as i64 - 1 - last as i64 + min_disp as i64 >= 0);
-        assert!(r_add.len() >= jb(xs.start) + np);
-        assert!(!sub || (l_sub.len() >= xs.end && r_sub.len() >= jb(xs.start) + np));
+        // `jb0 − x`: the reversed index of pixel x's k = 0, decreasing with x
+        let start = jb0.checked_sub(xs.start).expect("pixels in the row");
+        assert!(jb0 >= xs.end - 1 && xs.end <= w && col.len() >= xs.end * np);
+        assert!(r_add.len() >= start + np);
+        assert!(!sub || (l_sub.len() >= xs.end && r_sub.len() >= start + np));
         macro_rules! run {
             ($n:literal, $sub:literal) => {{
                 #[target_feature(enable = "avx2")]
@@ -496,7 +503,7 @@ fn census_interior(
                 ) {
                     let np = $n * LANES;
                     for x in xs {
-                        // jb0 = jb(0) ≥ x for every x of the span (asserted above)
+                        // jb0 ≥ x for every x of the span (asserted above)
                         let j = jb0 - x;
                         let ls = if $sub { *l_sub.get_unchecked(x) } else { 0 };
                         let rs = if $sub {
@@ -511,13 +518,14 @@ fn census_interior(
                             r_add.as_ptr().add(j),
                             ls,
                             rs,
+                            None,
                         );
                     }
                 }
                 // SAFETY: AVX2 was checked; every index the loop forms was bounded by
                 // the assertions: x < w ≤ len of the left rows, (x + 1)·np ≤ col.len(),
-                // j + np ≤ jb(xs.start) + np ≤ len of the right rows, and j ≥ 0.
-                unsafe { go(col, l_add, r_add, l_sub, r_sub, xs, jb(0)) };
+                // j + np ≤ jb0 − xs.start + np ≤ len of the right rows, and j ≥ 0.
+                unsafe { go(col, l_add, r_add, l_sub, r_sub, xs, jb0) };
                 true
             }};
         }
@@ -544,7 +552,7 @@ fn census_interior(
     }
     #[cfg(not(target_arch = "x86_64"))]
     {
-        let _ = (col, l_add, r_add, l_sub, r_sub, min_disp, np);
+        let _ = (col, l_add, r_add, l_sub, r_sub, jb0, np);
         xs.is_empty()
     }
 }
@@ -742,54 +750,58 @@ lanes_fn! {
             &second[..w],
             &lo[..w],
             &hi[..w],
-            &agree[..w],
-            p,
+            &mut agree[..w],
+            p.uniqueness_pct as i32,
+            p.subpixel,
+            p.min_disp as f32,
+            p.nd,
             &mut disp[..w],
             &mut conf[..w],
         );
     }
 }
 
-/// The third pass of [`wta_row`]: each pixel's disparity and confidence from its
-/// winner, sums and check, in plain arithmetic. A function of its own so that the
-/// compiler knows the slices do not overlap, which it needs to vectorise the loop.
-#[inline(always)]
-#[allow(clippy::too_many_arguments)]
-fn decide(
-    ks: &[u16],
-    best: &[u16],
-    second: &[u16],
-    lo: &[u16],
-    hi: &[u16],
-    agree: &[u16],
-    p: &Wta,
-    disp: &mut [f32],
-    conf: &mut [f32],
-) {
-    let w = disp.len();
-    let (ks, best, second) = (&ks[..w], &best[..w], &second[..w]);
-    let (lo, hi, agree, conf) = (&lo[..w], &hi[..w], &agree[..w], &mut conf[..w]);
-    let (uniq, subpixel, md, nd) = (p.uniqueness_pct as i32, p.subpixel, p.min_disp as f32, p.nd);
-    // Bitwise `&` rather than `&&` throughout: no branches, so the loop vectorises.
-    #[allow(clippy::needless_range_loop)]
-    for x in 0..w {
-        // i32, not u32: AVX2 converts only signed integers to floats.
-        let (k, b, s2) = (ks[x] as i32, best[x] as i32, second[x] as i32);
-        let has2 = s2 < NONE as i32;
-        let unique = !((uniq > 0) & has2 & (s2 * (100 - uniq) < b * 100));
-        let ok = unique & (agree[x] != 0);
-        // parabola_step
-        let (c0, c2) = (lo[x] as i32, hi[x] as i32);
-        let den = c0 + c2 - 2 * b;
-        let curved = subpixel & (k > 0) & (k + 1 < nd as i32) & (den > 0);
-        let step = (c0 - c2) as f32 / (2 * den.max(1)) as f32;
-        let v = k as f32 + if curved { step } else { 0.0 };
-        // uniqueness_confidence
-        let u = (1.0 - b as f32 / s2.max(1) as f32).clamp(0.0, 1.0);
-        let u = if has2 { u } else { 1.0 };
-        let u = if s2 == 0 { 0.0 } else { u };
-        disp[x] = if ok { v + md } else { f32::INFINITY };
-        conf[x] = if ok { u } else { 0.0 };
+simd_fn! {
+    /// The third pass of [`wta_row`]: each pixel's disparity and confidence from its
+    /// winner, sums and check (`agree`, which becomes whether the pixel is kept), in
+    /// plain arithmetic that LLVM vectorises.
+    fn decide(
+        ks: &[u16], best: &[u16], second: &[u16], lo: &[u16], hi: &[u16], agree: &mut [u16],
+        uniq: i32, subpixel: bool, md: f32, nd: usize, disp: &mut [f32], conf: &mut [f32],
+    ) {
+        let w = disp.len();
+        let (ks, best, second) = (&ks[..w], &best[..w], &second[..w]);
+        let (lo, hi, agree, conf) = (&lo[..w], &hi[..w], &mut agree[..w], &mut conf[..w]);
+        // Bitwise `&` rather than `&&` throughout, and three loops: LLVM's cost model
+        // vectorises each alone but not the three as one.
+        for x in 0..w {
+            let (b, s2) = (best[x] as i32, second[x] as i32);
+            let has2 = s2 < NONE as i32;
+            let unique = !((uniq > 0) & has2 & (s2 * (100 - uniq) < b * 100));
+            agree[x] = (unique & (agree[x] != 0)) as u16;
+        }
+        for x in 0..w {
+            // i32, not u32: AVX2 converts only signed integers to floats.
+            let (k, b) = (ks[x] as i32, best[x] as i32);
+            // parabola_step
+            let (c0, c2) = (lo[x] as i32, hi[x] as i32);
+            let den = c0 + c2 - 2 * b;
+            let curved = subpixel & (k > 0) & (k + 1 < nd as i32) & (den > 0);
+            let step = (c0 - c2) as f32 / (2 * den.max(1)) as f32;
+            let v = k as f32 + if curved { step } else { 0.0 };
+            // +∞ when rejected, −∞ when kept (v + md is finite): a plain select here
+            // kept the loop scalar.
+            let bound = (1 - 2 * agree[x] as i32) as f32 * f32::INFINITY;
+            disp[x] = (v + md).max(bound);
+        }
+        for x in 0..w {
+            // uniqueness_confidence
+            let (b, s2) = (best[x] as i32, second[x] as i32);
+            let u = (1.0 - b as f32 / s2.max(1) as f32).clamp(0.0, 1.0);
+            let u = if s2 < NONE as i32 { u } else { 1.0 };
+            let u = if s2 == 0 { 0.0 } else { u };
+            conf[x] = if agree[x] != 0 { u } else { 0.0 };
+        }
     }
 }
 
@@ -957,7 +969,7 @@ mod tests {
     /// Window sums, winner, uniqueness, subpixel and left-right check computed the
     /// plain way, from the definition, for `run` to match exactly.
     fn reference(l: &[u8], r: &[u8], w: usize, h: usize, o: &DenseOptions) -> Vec<(f32, f32)> {
-        let (lc, rc) = (census8(l, w, h, w, false), census8(r, w, h, w, false));
+        let (lc, rc) = (census8(l, w, h, w, 0, false), census8(r, w, h, w, 0, false));
         let nd = o.num_disparities();
         let rad = (o.block / 2) as i64;
         let at = |v: i64, n: usize| v.clamp(0, n as i64 - 1) as usize;
@@ -1093,6 +1105,52 @@ mod tests {
                     i % w,
                     i / w
                 );
+            }
+        }
+    }
+
+    #[test]
+    fn census_lanes_agree_with_and_without_avx2() {
+        let mut seed = 3u32;
+        let mut rnd = || {
+            seed = seed.wrapping_mul(1103515245).wrapping_add(12345);
+            (seed >> 16) as u8
+        };
+        for n in [16, 48, 80] {
+            let ra: Vec<u8> = (0..n).map(|_| rnd()).collect();
+            let rs: Vec<u8> = (0..n).map(|_| rnd()).collect();
+            let base: Vec<u8> = (0..n).map(|_| rnd() % 100 + 20).collect();
+            let (la, ls) = (rnd(), rnd());
+            for bounds in [(0, n), (3, n - 5), (0, 0), (17, 40.min(n)), (n, n)] {
+                for sub in [false, true] {
+                    let rs = if sub { &rs[..] } else { &[][..] };
+                    let (mut plain, mut fast) = (base.clone(), base.clone());
+                    census_lanes(&mut plain, la, &ra, ls, rs, bounds, false);
+                    census_lanes(
+                        &mut fast,
+                        la,
+                        &ra,
+                        ls,
+                        rs,
+                        bounds,
+                        super::super::simd::has_avx2(),
+                    );
+                    assert_eq!(plain, fast, "n {n} bounds {bounds:?} sub {sub}");
+                    let inside = (bounds.0..bounds.1).next().unwrap_or(0);
+                    if bounds.1 > bounds.0 {
+                        let want = (la ^ ra[inside]).count_ones() as i32
+                            - if sub {
+                                (ls ^ rs[inside]).count_ones() as i32
+                            } else {
+                                0
+                            };
+                        assert_eq!(plain[inside] as i32 - base[inside] as i32, want);
+                    }
+                    if bounds.0 > 0 {
+                        let out = if sub { 0 } else { OUTSIDE_C as i32 };
+                        assert_eq!(plain[0] as i32 - base[0] as i32, out);
+                    }
+                }
             }
         }
     }
