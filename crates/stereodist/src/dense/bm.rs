@@ -577,7 +577,7 @@ struct Scratch {
     /// The window sums of the row: `s[x·np + k]`.
     s: Vec<u16>,
     /// Per pixel, three vectors: each lane's lowest sum over the chunks, its second
-    /// lowest, and the offset of the chunk of the lowest.
+    /// lowest, and the disparity (index) of the lowest.
     fold: Vec<u16>,
     /// Per right pixel's chain through the disparities: see [`wta_row`].
     chain: Vec<u16>,
@@ -707,12 +707,9 @@ lanes_fn! {
         for x in 0..w {
             let f = &fold[x * 3 * LANES..][..3 * LANES];
             let (m1, m2, c1) = (L::load(f, 0), L::load(f, LANES), L::load(f, 2 * LANES));
-            let b = m1.hmin();
-            let k = L::splat(u16::MAX)
-                .select(m1.eq(L::splat(b)), c1.add(L::iota(0)))
-                .hmin() as usize;
-            let k = k.min(nd - 1);
-            let close = c1.add(L::iota(1u16.wrapping_sub(k as u16))).lt(three);
+            let (b, k) = m1.argmin(c1);
+            let k = (k as usize).min(nd - 1);
+            let close = c1.add(L::splat(1u16.wrapping_sub(k as u16))).lt(three);
             second[x] = m1.select(close, m2).hmin();
             ks[x] = k as u16;
             best[x] = b;
@@ -935,7 +932,7 @@ fn sweep<L: Lanes, const N: usize, const BYTE_SUMS: bool, const CHECK: bool>(
                 before = old;
             }
             let lt = v.lts(m1);
-            c1 = c1.select(lt, L::splat((base + j * LANES) as u16));
+            c1 = c1.select(lt, L::iota((base + j * LANES) as u16));
             m2 = m2.min(v.max(m1));
             m1 = m1.min(v);
         }

@@ -104,6 +104,10 @@ pub(crate) trait Lanes: Copy {
     fn lts(self, b: Self) -> Self;
     /// `[before[15], self[0], …, self[14]]`.
     fn shift_up(self, before: Self) -> Self;
+    /// The lowest lane of `self` and, among the lanes that hold it, the lowest of
+    /// `keys`: one reduction of 32-bit `value · 2¹⁶ + key` where two `hmin` in a row
+    /// would take twice the latency.
+    fn argmin(self, keys: Self) -> (u16, u16);
 }
 
 /// Thirty-two `u8` lanes, the byte companion of a [`Lanes`] type `W`.
@@ -342,6 +346,14 @@ impl Lanes for V {
         r[1..].copy_from_slice(&self.0[..LANES - 1]);
         V(r)
     }
+    #[inline(always)]
+    fn argmin(self, keys: V) -> (u16, u16) {
+        let mut m = u32::MAX;
+        for i in 0..LANES {
+            m = m.min((self.0[i] as u32) << 16 | keys.0[i] as u32);
+        }
+        ((m >> 16) as u16, m as u16)
+    }
 }
 
 #[cfg(target_arch = "x86_64")]
@@ -571,6 +583,20 @@ mod avx2 {
         #[inline(always)]
         fn lts(self, b: A) -> A {
             unsafe { A(_mm256_cmpgt_epi16(b.0, self.0)) }
+        }
+        #[inline(always)]
+        fn argmin(self, keys: A) -> (u16, u16) {
+            unsafe {
+                // key | value << 16 in 32-bit lanes (their order does not matter)
+                let lo = _mm256_unpacklo_epi16(keys.0, self.0);
+                let hi = _mm256_unpackhi_epi16(keys.0, self.0);
+                let m = _mm256_min_epu32(lo, hi);
+                let m = _mm_min_epu32(_mm256_castsi256_si128(m), _mm256_extracti128_si256::<1>(m));
+                let m = _mm_min_epu32(m, _mm_shuffle_epi32::<0b01_00_11_10>(m));
+                let m = _mm_min_epu32(m, _mm_shuffle_epi32::<0b10_11_00_01>(m));
+                let v = _mm_cvtsi128_si32(m) as u32;
+                ((v >> 16) as u16, v as u16)
+            }
         }
         #[inline(always)]
         fn shift_up(self, before: A) -> A {
