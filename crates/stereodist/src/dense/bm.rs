@@ -6,6 +6,7 @@
 //! recomputes the row leaving the window rather than storing cost rows.
 
 use super::cost::{inside, CostSource};
+use super::post::decide;
 use super::simd::{lanes_fn, simd_fn, Bytes, Lanes, BYTES, LANES};
 use super::{DenseCost, DenseOptions, DisparityMap};
 use rayon::prelude::*;
@@ -752,53 +753,10 @@ lanes_fn! {
             p.subpixel,
             p.min_disp as f32,
             p.nd,
+            NONE,
             &mut disp[..w],
             &mut conf[..w],
         );
-    }
-}
-
-simd_fn! {
-    /// The third pass of [`wta_row`]: each pixel's disparity and confidence from its
-    /// winner, sums and check (`agree`, which becomes whether the pixel is kept), in
-    /// plain arithmetic that LLVM vectorises.
-    fn decide(
-        ks: &[u16], best: &[u16], second: &[u16], lo: &[u16], hi: &[u16], agree: &mut [u16],
-        uniq: i32, subpixel: bool, md: f32, nd: usize, disp: &mut [f32], conf: &mut [f32],
-    ) {
-        let w = disp.len();
-        let (ks, best, second) = (&ks[..w], &best[..w], &second[..w]);
-        let (lo, hi, agree, conf) = (&lo[..w], &hi[..w], &mut agree[..w], &mut conf[..w]);
-        // Bitwise `&` rather than `&&` throughout, and three loops: LLVM's cost model
-        // vectorises each alone but not the three as one.
-        for x in 0..w {
-            let (b, s2) = (best[x] as i32, second[x] as i32);
-            let has2 = s2 < NONE as i32;
-            let unique = !((uniq > 0) & has2 & (s2 * (100 - uniq) < b * 100));
-            agree[x] = (unique & (agree[x] != 0)) as u16;
-        }
-        for x in 0..w {
-            // i32, not u32: AVX2 converts only signed integers to floats.
-            let (k, b) = (ks[x] as i32, best[x] as i32);
-            // parabola_step
-            let (c0, c2) = (lo[x] as i32, hi[x] as i32);
-            let den = c0 + c2 - 2 * b;
-            let curved = subpixel & (k > 0) & (k + 1 < nd as i32) & (den > 0);
-            let step = (c0 - c2) as f32 / (2 * den.max(1)) as f32;
-            let v = k as f32 + if curved { step } else { 0.0 };
-            // +∞ when rejected, −∞ when kept (v + md is finite): a plain select here
-            // kept the loop scalar.
-            let bound = (1 - 2 * agree[x] as i32) as f32 * f32::INFINITY;
-            disp[x] = (v + md).max(bound);
-        }
-        for x in 0..w {
-            // uniqueness_confidence
-            let (b, s2) = (best[x] as i32, second[x] as i32);
-            let u = (1.0 - b as f32 / s2.max(1) as f32).clamp(0.0, 1.0);
-            let u = if s2 < NONE as i32 { u } else { 1.0 };
-            let u = if s2 == 0 { 0.0 } else { u };
-            conf[x] = if agree[x] != 0 { u } else { 0.0 };
-        }
     }
 }
 

@@ -65,11 +65,8 @@ fn best_two<L: Lanes>(s: &[u16], nd: usize) -> (usize, u16, u16) {
         mo = L::splat(o as u16).select(nm.eq(mv), mo);
         mv = nm;
     }
-    let best = mv.hmin();
-    let k = L::splat(u16::MAX)
-        .select(mv.eq(L::splat(best)), mo.add(L::iota(0)))
-        .hmin() as usize;
-    let k = k.min(nd - 1);
+    let (best, k) = mv.argmin(mo.add(L::iota(0)));
+    let k = (k as usize).min(nd - 1);
     // Lane index − (k − 1) is below 3 exactly for best ± 1.
     let three = L::splat(3);
     let mut sv = L::splat(u16::MAX);
@@ -93,7 +90,7 @@ lanes_fn! {
         let (nd, np) = (p.nd, p.np);
         let mut disp = vec![f32::INFINITY; w];
         let mut conf = vec![0f32; w];
-        let mut ks = vec![u16::MAX; w];
+        let mut ks = vec![0u16; w];
         // Right winners (cost, index), at `off + w − 1 − x_r`: reversed so that each
         // left pixel's update runs forward over contiguous memory, with room on both
         // sides for the lanes whose right pixel lies outside the picture.
@@ -125,67 +122,92 @@ lanes_fn! {
                 }
             }
         }
+        let (mut best, mut second) = (vec![0u16; w], vec![0u16; w]);
+        let (mut lo, mut hi) = (vec![0u16; w], vec![0u16; w]);
         for x in 0..w {
             let sx = &s[x * np..(x + 1) * np];
-            let (k, best, second) = best_two::<L>(sx, nd);
-            if p.uniqueness_pct > 0
-                && (second as u32) * (100 - p.uniqueness_pct) < (best as u32) * 100
-            {
-                continue;
-            }
-            let mut d = k as f32;
-            if p.subpixel && k > 0 && k + 1 < nd {
-                d += parabola_step(sx[k - 1], sx[k], sx[k + 1]);
-            }
-            disp[x] = d + p.min_disp as f32;
-            conf[x] = uniqueness_confidence(best, (second != u16::MAX).then_some(second));
-            ks[x] = k as u16;
+            let (k, b, s2) = best_two::<L>(sx, nd);
+            (ks[x], best[x], second[x]) = (k as u16, b, s2);
+            // Read unconditionally (used only for 0 < k < nd − 1).
+            lo[x] = sx[k.max(1) - 1];
+            hi[x] = sx[(k + 1).min(np - 1)];
         }
+        let mut agree = vec![1u16; w];
         if let Some(max_diff) = p.lr_max_diff {
             for x in 0..w {
                 let k = ks[x];
-                if k == u16::MAX {
-                    continue;
-                }
                 let xr = x as i64 - p.min_disp as i64 - k as i64;
-                if xr < 0 || xr >= w as i64 {
-                    // The match lies outside the right picture, so the right camera
-                    // does not see the point and nothing confirms the value, which
-                    // the aggregation merely carried over from the neighbours.
-                    disp[x] = f32::INFINITY;
-                    conf[x] = 0.0;
-                    continue;
-                }
-                let kr = rk[off + w - 1 - xr as usize];
-                if (k as i64 - kr as i64).unsigned_abs() > max_diff as u64 {
-                    disp[x] = f32::INFINITY;
-                    conf[x] = 0.0;
-                }
+                // A match outside the right picture: the right camera does not see the
+                // point, so nothing confirms the value, which the aggregation merely
+                // carried over from the neighbours.
+                let inside = xr >= 0 && xr < w as i64;
+                let kr = if inside { rk[off + w - 1 - xr as usize] } else { 0 };
+                agree[x] = (inside && (k as i64 - kr as i64).unsigned_abs() <= max_diff as u64) as u16;
             }
         }
+        decide(
+            &ks,
+            &best,
+            &second,
+            &lo,
+            &hi,
+            &mut agree,
+            p.uniqueness_pct as i32,
+            p.subpixel,
+            p.min_disp as f32,
+            nd,
+            u16::MAX,
+            &mut disp,
+            &mut conf,
+        );
         (disp, conf)
     }
 }
 
-/// The offset of the parabola's vertex through the integer costs `c0`, `c1`, `c2` at
-/// `k − 1`, `k`, `k + 1` from `k`; 0 where they do not curve upwards.
-pub(crate) fn parabola_step(c0: u16, c1: u16, c2: u16) -> f32 {
-    let (c0, c1, c2) = (c0 as i32, c1 as i32, c2 as i32);
-    let den = c0 + c2 - 2 * c1;
-    if den > 0 {
-        (c0 - c2) as f32 / (2 * den) as f32
-    } else {
-        0.0
-    }
-}
-
-/// A winner's confidence from its cost and the second best's, `1 − best/second`: 1
-/// with no second candidate, 0 when the second costs nothing too.
-pub(crate) fn uniqueness_confidence(best: u16, second: Option<u16>) -> f32 {
-    match second {
-        None => 1.0,
-        Some(0) => 0.0,
-        Some(s) => (1.0 - best as f32 / s as f32).clamp(0.0, 1.0),
+simd_fn! {
+    /// Each pixel's disparity and confidence from its winner `ks` (an index into the
+    /// disparities from `md`), its cost `best`, the lowest cost away from it
+    /// `second` (`none` when there is none), the costs `lo`, `hi` beside it, and the
+    /// left-right check's verdict `agree` (0 or 1, which becomes whether the pixel is
+    /// kept), in plain arithmetic that LLVM vectorises: the last step of both
+    /// methods' winner-takes-all.
+    pub(crate) fn decide(
+        ks: &[u16], best: &[u16], second: &[u16], lo: &[u16], hi: &[u16], agree: &mut [u16],
+        uniq: i32, subpixel: bool, md: f32, nd: usize, none: u16, disp: &mut [f32], conf: &mut [f32],
+    ) {
+        let w = disp.len();
+        let (ks, best, second) = (&ks[..w], &best[..w], &second[..w]);
+        let (lo, hi, agree, conf) = (&lo[..w], &hi[..w], &mut agree[..w], &mut conf[..w]);
+        // Bitwise `&` rather than `&&` throughout, and three loops: LLVM's cost model
+        // vectorises each alone but not the three as one.
+        for x in 0..w {
+            let (b, s2) = (best[x] as i32, second[x] as i32);
+            let has2 = s2 < none as i32;
+            let unique = !((uniq > 0) & has2 & (s2 * (100 - uniq) < b * 100));
+            agree[x] = (unique & (agree[x] != 0)) as u16;
+        }
+        for x in 0..w {
+            // i32, not u32: AVX2 converts only signed integers to floats.
+            let (k, b) = (ks[x] as i32, best[x] as i32);
+            // parabola_step
+            let (c0, c2) = (lo[x] as i32, hi[x] as i32);
+            let den = c0 + c2 - 2 * b;
+            let curved = subpixel & (k > 0) & (k + 1 < nd as i32) & (den > 0);
+            let step = (c0 - c2) as f32 / (2 * den.max(1)) as f32;
+            let v = k as f32 + if curved { step } else { 0.0 };
+            // +∞ when rejected, −∞ when kept (v + md is finite): a plain select here
+            // kept the loop scalar.
+            let bound = (1 - 2 * agree[x] as i32) as f32 * f32::INFINITY;
+            disp[x] = (v + md).max(bound);
+        }
+        for x in 0..w {
+            // uniqueness_confidence
+            let (b, s2) = (best[x] as i32, second[x] as i32);
+            let u = (1.0 - b as f32 / s2.max(1) as f32).clamp(0.0, 1.0);
+            let u = if s2 < none as i32 { u } else { 1.0 };
+            let u = if s2 == 0 { 0.0 } else { u };
+            conf[x] = if agree[x] != 0 { u } else { 0.0 };
+        }
     }
 }
 
