@@ -1,7 +1,8 @@
 #!/usr/bin/env python3
 """Dense disparity, ours against OpenCV, every case of ../shared/data, one run.
 
-  python3 bench/dense_vs_opencv.py [--runs 5] [--threads 2] [--bin target/release/stereodist]
+  python3 bench/dense_vs_opencv.py [--runs 5] [--rounds 1] [--threads 2]
+                                   [--bin target/release/stereodist]
                                    [--method sgm|bm|both] [--cases NAME,...] [--json OUT]
 
 For each case: `stereodist eval CASE --method M --threads N` and
@@ -10,9 +11,12 @@ under /usr/bin/time for its peak resident memory (of the whole process: decoding
 truth and scoring included, for both). Prints one table: median time of each, their
 ratio (ours / OpenCV), bad-2 filled % (Middlebury) or D1 filled % (KITTI) of each,
 and peak RSS. Times are comparable only within one run on a quiet machine; the load
-average is printed with the table.
+average is printed with the table. With `--rounds R` the whole table is measured R
+times and each case's line gives the medians over the rounds: of each side's time
+and of the round-by-round ratio (on a shared machine a single round's ratio moves
+by ±15 % or more).
 """
-import argparse, json, os, re, subprocess, sys
+import argparse, json, os, re, statistics, subprocess, sys
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 DATA = os.path.join(ROOT, "..", "shared", "data")
@@ -43,18 +47,14 @@ def metrics(text):
     return {k: float(v) for k, v in re.findall(r"^(\S+): (\S+)$", text, re.M)}
 
 
-def main():
-    ap = argparse.ArgumentParser()
-    ap.add_argument("--runs", type=int, default=5)
-    ap.add_argument("--threads", type=int, default=2)
-    ap.add_argument("--bin", default=os.path.join(ROOT, "target/release/stereodist"))
-    ap.add_argument("--method", default="both", choices=["sgm", "bm", "both"])
-    ap.add_argument("--cases", default=",".join(CASES))
-    ap.add_argument("--json")
-    a = ap.parse_args()
-    pairs = {"sgm": ("sgm", "sgbm"), "bm": ("bm", "bm")}
-    methods = ["sgm", "bm"] if a.method == "both" else [a.method]
-    load = open("/proc/loadavg").read().split()[:3]
+def show(row, extra=""):
+    print(f"{row['case']:13} {row['method']:3}  {row['ours_ms']:8.1f} ms / {row['cv_ms']:8.1f} ms = {row['ratio']:.2f}  "
+          f"{row['metric']} {row['ours_err']:5.2f} / {row['cv_err']:5.2f} %  "
+          f"RSS {row['ours_rss_mb']:6.0f} / {row['cv_rss_mb']:6.0f} MB{extra}", flush=True)
+
+
+def measure(a, methods, pairs):
+    """One round: every case and method, ours then OpenCV."""
     rows = []
     for name in a.cases.split(","):
         spec = CASES[name]
@@ -76,14 +76,46 @@ def main():
             }
             row["ratio"] = row["ours_ms"] / row["cv_ms"]
             rows.append(row)
-            print(f"{name:13} {m:3}  {row['ours_ms']:8.1f} ms / {row['cv_ms']:8.1f} ms = {row['ratio']:.2f}  "
-                  f"{row['metric']} {row['ours_err']:5.2f} / {row['cv_err']:5.2f} %  "
-                  f"RSS {o_rss:6.0f} / {c_rss:6.0f} MB", flush=True)
+            show(row)
+    return rows
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--runs", type=int, default=5)
+    ap.add_argument("--rounds", type=int, default=1)
+    ap.add_argument("--threads", type=int, default=2)
+    ap.add_argument("--bin", default=os.path.join(ROOT, "target/release/stereodist"))
+    ap.add_argument("--method", default="both", choices=["sgm", "bm", "both"])
+    ap.add_argument("--cases", default=",".join(CASES))
+    ap.add_argument("--json")
+    a = ap.parse_args()
+    pairs = {"sgm": ("sgm", "sgbm"), "bm": ("bm", "bm")}
+    methods = ["sgm", "bm"] if a.method == "both" else [a.method]
+    load = open("/proc/loadavg").read().split()[:3]
+    rounds = []
+    for r in range(a.rounds):
+        if a.rounds > 1:
+            print(f"round {r + 1} of {a.rounds}", flush=True)
+        rounds.append(measure(a, methods, pairs))
+    rows = rounds[0]
+    if a.rounds > 1:
+        rows = []
+        print(f"medians over {a.rounds} rounds:")
+        for i, first in enumerate(rounds[0]):
+            row = dict(first)
+            for k in ("ours_ms", "cv_ms", "ratio", "ours_rss_mb", "cv_rss_mb"):
+                row[k] = statistics.median(rnd[i][k] for rnd in rounds)
+            row["ratio_range"] = [min(rnd[i]["ratio"] for rnd in rounds),
+                                  max(rnd[i]["ratio"] for rnd in rounds)]
+            rows.append(row)
+            show(row, f"  (ratios {row['ratio_range'][0]:.2f}-{row['ratio_range'][1]:.2f})")
     load_end = open("/proc/loadavg").read().split()[:3]
     print(f"load average at start {' '.join(load)}, at end {' '.join(load_end)}; threads {a.threads}")
     if a.json:
         with open(a.json, "w") as f:
-            json.dump({"load_start": load, "load_end": load_end, "threads": a.threads, "rows": rows}, f, indent=1)
+            json.dump({"load_start": load, "load_end": load_end, "threads": a.threads,
+                       "rounds": a.rounds, "rows": rows}, f, indent=1)
 
 
 if __name__ == "__main__":
