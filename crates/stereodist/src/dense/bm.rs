@@ -718,7 +718,14 @@ lanes_fn! {
             // Read unconditionally (used only for 0 < k < nd − 1).
             lo[x] = sx[k.max(1) - 1];
             hi[x] = sx[(k + 1).min(np - 1)];
-            if check {
+            if check && m == 1 {
+                // The default tolerance without a loop: S(x ± 1, k ± 1) where inside
+                // the picture and the range, else S(x, k) = b again.
+                let here = x * np + k;
+                let i0 = if x >= 1 && k >= 1 { here - np - 1 } else { here };
+                let i1 = if x + 1 < w && k + 1 < nd { here + np + 1 } else { here };
+                near[x] = b.min(s[i0]).min(s[i1]);
+            } else if check {
                 // S(x + j, k + j) for the j within the tolerance and the picture
                 let (a, z) = (m.min(x).min(k), m.min(w - 1 - x).min(nd - 1 - k));
                 let mut v = NONE;
