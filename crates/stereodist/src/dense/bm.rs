@@ -630,11 +630,12 @@ lanes_fn! {
     ///
     /// Three passes over the row's pixels: the window sums with everything that is
     /// carried from pixel to pixel (the sums themselves and the chains below), held
-    /// in vectors; then each pixel's winner from those vectors, which depends on no
-    /// other pixel, so that the processor overlaps the horizontal minima of many
-    /// pixels (done inside the first pass, their latency was most of the time,
-    /// whatever the number of disparities); then the decisions, in plain arithmetic
-    /// over arrays that the compiler vectorises.
+    /// in registers by [`sweep`], a group of disparities at a time; then each
+    /// pixel's winner from the per-lane minima it left, which depends on no other
+    /// pixel, so that the processor overlaps the horizontal minima of many pixels
+    /// (done inside the first pass, their latency was most of the time, whatever the
+    /// number of disparities); then the decisions, in plain arithmetic over arrays
+    /// that the compiler vectorises ([`decide`]).
     ///
     /// The check needs each right pixel's lowest sum over the disparities,
     /// `min_k S(x_r + min_disp + k, k)`: a diagonal across the pixels. A vector

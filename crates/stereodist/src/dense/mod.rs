@@ -195,7 +195,7 @@ pub struct DenseOptions {
     pub fill_surfaces: bool,
     /// Most bytes the matcher may hold at once (its own buffers, not the caller's
     /// pictures); a run that would need more is refused before anything is allocated
-    /// (see [`DenseOptions::memory_needed`]). SGM holds its aggregated costs for a
+    /// (see [`DenseOptions::memory_plan`]). SGM holds its aggregated costs for a
     /// strip of rows at a time, so wide ranges on large pictures fit by taking more,
     /// thinner strips; only the per-pixel maps and one minimal strip must fit.
     pub memory_limit: u64,

@@ -1,5 +1,5 @@
 //! Decoding pictures (PNG, JPEG) to grey, with the size a header announces checked
-//! against [`MAX_PIXELS`] before anything is allocated, and turned upright as their
+//! against [`crate::image::MAX_PIXELS`] before anything is allocated, and turned upright as their
 //! EXIF `Orientation` says (as every photo viewer shows them, so that the points a
 //! user reads off a viewer are the points measured).
 
@@ -27,7 +27,7 @@ impl GrayImage {
 }
 
 /// A decoder for an encoded picture (PNG or JPEG) whose header has been read and whose
-/// size has been checked against [`MAX_PIXELS`], with that size: nothing is allocated
+/// size has been checked against [`crate::image::MAX_PIXELS`], with that size: nothing is allocated
 /// for the pixels yet.
 pub(crate) fn open_decoder<'a>(
     bytes: &'a [u8],

@@ -284,7 +284,7 @@ impl std::fmt::Debug for RgbPicture {
 
 /// Decodes a picture's colours for the point cloud, or `None` when the picture is grey
 /// (its [`GrayImage`] then serves). Matching works on grey, so colour is decoded only
-/// for this; the size is checked against [`MAX_PIXELS`] before decoding.
+/// for this; the size is checked against [`crate::image::MAX_PIXELS`] before decoding.
 pub fn decode_rgb(bytes: &[u8], what: &Path) -> Result<Option<RgbPicture>> {
     use ::image::ImageDecoder;
     let decode_err = |e: ::image::ImageError| Error::Decode {
