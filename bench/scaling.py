@@ -1,16 +1,18 @@
 #!/usr/bin/env python3
 """How SGM's time and memory grow with the picture (0.5 to 12 MP) and with threads.
 
-  python3 bench/scaling.py [--bin target/release/stereodist] [--out bench/scaling]
+  python3 bench/scaling.py [--rounds 1] [--bin target/release/stereodist] [--out bench/scaling]
 
 Upscales Middlebury 2014 Motorcycle (as bench/large_pair.py, disparity range scaled
 with it, so each size is the same scene seen by a camera of more pixels), runs
 `stereodist eval --method sgm --runs 1` at each size with 1 and 2 threads under
 /usr/bin/time, and writes OUT.md (a table) and OUT.png (time and peak RSS against
 megapixels). Times are of the matching alone (eval's median), RSS of the whole
-process (pictures and truth included).
+process (pictures and truth included). With `--rounds R` each size runs 1 and 2
+threads alternately R times and the table takes the medians (a single run on a
+shared machine can move by more than the speed-up being measured).
 """
-import argparse, json, math, os, shutil, subprocess, sys, tempfile
+import argparse, json, math, os, shutil, statistics, subprocess, sys, tempfile
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 from large_pair import make_case, timed, metrics, ROOT  # noqa: E402
@@ -23,6 +25,7 @@ def main():
     ap.add_argument("--bin", default=os.path.join(ROOT, "target/release/stereodist"))
     ap.add_argument("--out", default=os.path.join(ROOT, "bench", "scaling"))
     ap.add_argument("--scales", default=",".join(map(str, SCALES)))
+    ap.add_argument("--rounds", type=int, default=1)
     a = ap.parse_args()
     rows = []
     load0 = open("/proc/loadavg").read().split()[:3]
@@ -33,13 +36,18 @@ def main():
             w, h = make_case(case, scale)
             nd = -(-math.ceil(70 * scale) // 16) * 16
             row = {"scale": scale, "width": w, "height": h, "mp": w * h / 1e6, "ndisp": nd}
+            runs = {1: [], 2: []}
+            for _ in range(a.rounds):
+                for t in (1, 2):
+                    txt, rss, _ = timed([a.bin, "eval", case, "--method", "sgm", "--ndisp", str(nd),
+                                         "--runs", "1", "--threads", str(t)])
+                    m = metrics(txt)
+                    runs[t].append(m["sgm.time_ms_median"])
+                    row[f"rss_mb_{t}"] = max(rss, row.get(f"rss_mb_{t}", 0))
+                    row["bad2"] = m["sgm.bad2_filled_pct"]
             for t in (1, 2):
-                txt, rss, _ = timed([a.bin, "eval", case, "--method", "sgm", "--ndisp", str(nd),
-                                     "--runs", "1", "--threads", str(t)])
-                m = metrics(txt)
-                row[f"ms_{t}"] = m["sgm.time_ms_median"]
-                row[f"rss_mb_{t}"] = rss
-                row["bad2"] = m["sgm.bad2_filled_pct"]
+                row[f"ms_{t}"] = statistics.median(runs[t])
+                row[f"runs_ms_{t}"] = runs[t]
             row["speedup"] = row["ms_1"] / row["ms_2"]
             rows.append(row)
             print(f"{w}x{h} {row['mp']:.1f} MP, {nd} disp: 1 thread {row['ms_1']:.0f} ms, "
@@ -49,7 +57,7 @@ def main():
             shutil.rmtree(tmp, ignore_errors=True)
     load1 = open("/proc/loadavg").read().split()[:3]
     with open(a.out + ".json", "w") as f:
-        json.dump({"load_start": load0, "load_end": load1, "rows": rows}, f, indent=1)
+        json.dump({"load_start": load0, "load_end": load1, "rounds": a.rounds, "rows": rows}, f, indent=1)
     with open(a.out + ".md", "w") as f:
         f.write("| size | MP | disparities | 1 thread, s | 2 threads, s | speed-up | peak RSS (2 threads), MB | ns / (pixel·disparity), 2 threads |\n")
         f.write("|---|---|---|---|---|---|---|---|\n")
@@ -57,7 +65,8 @@ def main():
             f.write(f"| {r['width']}×{r['height']} | {r['mp']:.1f} | {r['ndisp']} | {r['ms_1'] / 1000:.2f} | "
                     f"{r['ms_2'] / 1000:.2f} | {r['speedup']:.2f} | {r['rss_mb_2']:.0f} | "
                     f"{r['ms_2'] * 1e6 / (r['width'] * r['height'] * r['ndisp']):.2f} |\n")
-        f.write(f"\nLoad average (1, 5, 15 min) at start {' '.join(load0)}, at end {' '.join(load1)} "
+        f.write(f"\nMedians of {a.rounds} alternating run(s) per size and thread count. "
+                f"Load average (1, 5, 15 min) at start {' '.join(load0)}, at end {' '.join(load1)} "
                 f"(2 cores, shared).\n")
     try:
         import matplotlib
