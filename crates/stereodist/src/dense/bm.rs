@@ -492,41 +492,12 @@ fn census_interior(
         assert!(!sub || (l_sub.len() >= xs.end && r_sub.len() >= start + np));
         macro_rules! run {
             ($n:literal, $sub:literal) => {{
-                #[target_feature(enable = "avx2")]
-                unsafe fn go(
-                    col: &mut [u8],
-                    l_add: &[u8],
-                    r_add: &[u8],
-                    l_sub: &[u8],
-                    r_sub: &[u8],
-                    xs: std::ops::Range<usize>,
-                    jb0: usize,
-                ) {
-                    let np = $n * LANES;
-                    for x in xs {
-                        // jb0 ≥ x for every x of the span (asserted above)
-                        let j = jb0 - x;
-                        let ls = if $sub { *l_sub.get_unchecked(x) } else { 0 };
-                        let rs = if $sub {
-                            r_sub.as_ptr().add(j)
-                        } else {
-                            std::ptr::null()
-                        };
-                        census_lanes_raw::<$n, $sub>(
-                            col.as_mut_ptr().add(x * np),
-                            np,
-                            *l_add.get_unchecked(x),
-                            r_add.as_ptr().add(j),
-                            ls,
-                            rs,
-                            None,
-                        );
-                    }
-                }
                 // SAFETY: AVX2 was checked; every index the loop forms was bounded by
                 // the assertions: x < w ≤ len of the left rows, (x + 1)·np ≤ col.len(),
                 // j + np ≤ jb0 − xs.start + np ≤ len of the right rows, and j ≥ 0.
-                unsafe { go(col, l_add, r_add, l_sub, r_sub, xs, jb0) };
+                unsafe {
+                    census_interior_avx2::<$n, $sub>(col, l_add, r_add, l_sub, r_sub, xs, jb0)
+                };
                 true
             }};
         }
@@ -555,6 +526,41 @@ fn census_interior(
     {
         let _ = (col, l_add, r_add, l_sub, r_sub, jb0, np);
         xs.is_empty()
+    }
+}
+
+/// The loop of [`census_interior`] for `N16` chunks of 16 lanes, subtracting when
+/// `SUB`. Safety: AVX2, and the bounds [`census_interior`] asserts.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn census_interior_avx2<const N16: usize, const SUB: bool>(
+    col: &mut [u8],
+    l_add: &[u8],
+    r_add: &[u8],
+    l_sub: &[u8],
+    r_sub: &[u8],
+    xs: std::ops::Range<usize>,
+    jb0: usize,
+) {
+    let np = N16 * LANES;
+    for x in xs {
+        // jb0 ≥ x for every x of the span
+        let j = jb0 - x;
+        let ls = if SUB { *l_sub.get_unchecked(x) } else { 0 };
+        let rs = if SUB {
+            r_sub.as_ptr().add(j)
+        } else {
+            std::ptr::null()
+        };
+        census_lanes_raw::<N16, SUB>(
+            col.as_mut_ptr().add(x * np),
+            np,
+            *l_add.get_unchecked(x),
+            r_add.as_ptr().add(j),
+            ls,
+            rs,
+            None,
+        );
     }
 }
 

@@ -189,7 +189,7 @@ simd_fn! {
         for x in 0..w {
             // i32, not u32: AVX2 converts only signed integers to floats.
             let (k, b) = (ks[x] as i32, best[x] as i32);
-            // parabola_step
+            // the parabola's vertex through the costs at k − 1, k, k + 1
             let (c0, c2) = (lo[x] as i32, hi[x] as i32);
             let den = c0 + c2 - 2 * b;
             let curved = subpixel & (k > 0) & (k + 1 < nd as i32) & (den > 0);
@@ -201,7 +201,7 @@ simd_fn! {
             disp[x] = (v + md).max(bound);
         }
         for x in 0..w {
-            // uniqueness_confidence
+            // 1 − best / second: 1 with no second candidate, 0 when it costs 0 too
             let (b, s2) = (best[x] as i32, second[x] as i32);
             let u = (1.0 - b as f32 / s2.max(1) as f32).clamp(0.0, 1.0);
             let u = if s2 < none as i32 { u } else { 1.0 };
