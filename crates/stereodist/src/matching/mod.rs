@@ -789,10 +789,36 @@ impl BackMatch {
     }
 }
 
+/// `K` sums over `n` terms, each in four interleaved partial sums: one running sum
+/// waits on its own last addition at every term, four keep the adder busy.
+#[inline(always)]
+pub(crate) fn lane_sums<const K: usize>(n: usize, term: impl Fn(usize) -> [f64; K]) -> [f64; K] {
+    let mut acc = [[0.0f64; 4]; K];
+    let whole = n - n % 4;
+    for i in (0..whole).step_by(4) {
+        for (l, t) in (i..i + 4).map(&term).enumerate() {
+            for q in 0..K {
+                acc[q][l] += t[q];
+            }
+        }
+    }
+    let mut out = [0.0f64; K];
+    for t in (whole..n).map(&term) {
+        for q in 0..K {
+            out[q] += t[q];
+        }
+    }
+    for q in 0..K {
+        out[q] += (acc[q][0] + acc[q][1]) + (acc[q][2] + acc[q][3]);
+    }
+    out
+}
+
 /// The number of pixels the support weights amount to: (Σk)² / Σk².
 fn effective_support(weights: &[f32]) -> f64 {
-    let (s1, s2) = weights.iter().fold((0.0f64, 0.0f64), |(a, b), &k| {
-        (a + k as f64, b + (k as f64) * (k as f64))
+    let [s1, s2] = lane_sums(weights.len(), |i| {
+        let k = weights[i] as f64;
+        [k, k * k]
     });
     s1 * s1 / s2.max(1e-30)
 }
@@ -805,12 +831,14 @@ fn window_std(img: &GrayImage, x: usize, y: usize, h: usize, weights: &[f32]) ->
     let (mut s, mut s2, mut total) = (0.0f64, 0.0f64, 0.0f64);
     for r in 0..w {
         let row = &img.row(y + r - h)[x - h..=x + h];
-        for (c, &v) in row.iter().enumerate() {
-            let k = weights[r * w + c] as f64;
-            s += k * v as f64;
-            s2 += k * (v as f64) * (v as f64);
-            total += k;
-        }
+        let ks = &weights[r * w..(r + 1) * w];
+        let [a, b, c] = lane_sums(w, |i| {
+            let (k, v) = (ks[i] as f64, row[i] as f64);
+            [k * v, k * v * v, k]
+        });
+        s += a;
+        s2 += b;
+        total += c;
     }
     ((s2 - s * s / total) / total).max(0.0).sqrt()
 }
@@ -905,14 +933,11 @@ pub(crate) fn cubic_taps(t: f64) -> ([f64; 4], [f64; 4]) {
 /// The weights' sum and the window's weighted sum of squared deviations of `block`
 /// (its grey levels, row by row; floored at 1e-9), which do not change between
 /// [`fit_shift`]'s iterations.
-fn left_moments(block: &[f32], weights: &[f32]) -> (f64, f64) {
-    let (mut total, mut sl, mut sl2) = (0.0f64, 0.0f64, 0.0f64);
-    for (&l, &k) in block.iter().zip(weights) {
-        let (k, l) = (k as f64, l as f64);
-        total += k;
-        sl += k * l;
-        sl2 += k * l * l;
-    }
+fn left_moments(block: &[f64], weights: &[f64]) -> (f64, f64) {
+    let [total, sl, sl2] = lane_sums(block.len().min(weights.len()), |i| {
+        let (k, l) = (weights[i], block[i]);
+        [k, k * l, k * l * l]
+    });
     (total, (sl2 - sl * sl / total).max(1e-9))
 }
 
@@ -950,11 +975,12 @@ impl ShiftSums {
 
 /// One window row of [`fit_shift`]: its weights and left grey levels, and the right
 /// row from one sample before the first tap (`right[u..u + 4]` are the cubic's four
-/// samples for window column `u`).
+/// samples for window column `u`). In `f64`, converted once per fit rather than at
+/// every step: the conversions cost as much as the arithmetic.
 struct ShiftRow<'a> {
-    ks: &'a [f32],
-    left: &'a [f32],
-    right: &'a [f32],
+    ks: &'a [f64],
+    left: &'a [f64],
+    right: &'a [f64],
 }
 
 /// Adds every row's samples to the sums, the right picture interpolated with the
@@ -985,10 +1011,10 @@ fn shift_row_tail(
 ) {
     for u in from..row.ks.len() {
         let p = &row.right[u..u + 4];
-        let (p0, p1, p2, p3) = (p[0] as f64, p[1] as f64, p[2] as f64, p[3] as f64);
+        let (p0, p1, p2, p3) = (p[0], p[1], p[2], p[3]);
         let rv = cv[0] * p0 + cv[1] * p1 + cv[2] * p2 + cv[3] * p3;
         let rd = cd[0] * p0 + cd[1] * p1 + cd[2] * p2 + cd[3] * p3;
-        s.add(row.ks[u] as f64, row.left[u] as f64, rv, rd, g, o);
+        s.add(row.ks[u], row.left[u], rv, rd, g, o);
     }
 }
 
@@ -1020,10 +1046,9 @@ unsafe fn shift_sums_avx2(
         let (kp, lp, rp) = (row.ks.as_ptr(), row.left.as_ptr(), row.right.as_ptr());
         let mut u = 0;
         while u < whole {
-            let k = _mm256_cvtps_pd(_mm_loadu_ps(kp.add(u)));
-            let l = _mm256_cvtps_pd(_mm_loadu_ps(lp.add(u)));
-            let p: [__m256d; 4] =
-                std::array::from_fn(|t| _mm256_cvtps_pd(_mm_loadu_ps(rp.add(u + t))));
+            let k = _mm256_loadu_pd(kp.add(u));
+            let l = _mm256_loadu_pd(lp.add(u));
+            let p: [__m256d; 4] = std::array::from_fn(|t| _mm256_loadu_pd(rp.add(u + t)));
             let mut rv = _mm256_mul_pd(cvv[0], p[0]);
             let mut rd = _mm256_mul_pd(cdv[0], p[0]);
             for t in 1..4 {
@@ -1084,11 +1109,11 @@ fn fit_shift(
 }
 
 /// The `bw`×`bh` px of `img` from column `x0`, rows centred on `yc` (all inside).
-fn block(img: &GrayImage, x0: usize, yc: usize, bw: usize, bh: usize) -> Vec<f32> {
+fn block(img: &GrayImage, x0: usize, yc: usize, bw: usize, bh: usize) -> Vec<f64> {
     let y0 = yc - bh / 2;
     let mut out = Vec::with_capacity(bw * bh);
     for y in y0..y0 + bh {
-        out.extend_from_slice(&img.row(y)[x0..x0 + bw]);
+        out.extend(img.row(y)[x0..x0 + bw].iter().map(|&v| v as f64));
     }
     out
 }
@@ -1101,8 +1126,8 @@ const FIT_MOVE_PX: f64 = 2.5;
 /// and on the right the window's rows over the columns the cubic reaches for
 /// disparities within `span` of a centre. Made once for fits from several starts.
 struct FitView {
-    left: Vec<f32>,
-    right: Vec<f32>,
+    left: Vec<f64>,
+    right: Vec<f64>,
     /// First column of `right` in the picture, and its width.
     rx0: usize,
     rw: usize,
@@ -1149,10 +1174,11 @@ impl FitView {
         let hi = h as f64;
         let w = 2 * h + 1;
         let (lblock, rblock, rx0, rw) = (&self.left, &self.right, self.rx0, self.rw);
+        let weights: Vec<f64> = weights.iter().map(|&k| k as f64).collect();
         let mut theta = [d0, 1.0, 0.0];
         let xs0 = x as f64 - d0;
         const MOVE: f64 = FIT_MOVE_PX;
-        let (total, sst) = left_moments(lblock, weights);
+        let (total, sst) = left_moments(lblock, &weights);
         let mut last = None;
         for it in 0..6 {
             let [d, g, o] = theta;
