@@ -449,38 +449,10 @@ pub(super) fn support_weights(img: &GrayImage, x: usize, y: usize, h: usize) -> 
             *o = -(diff + dist);
         }
     }
-    exp_in_place(&mut out);
-    out
-}
-
-/// `v ↦ eᵛ` over a slice, for exponents in `-87..=0` (smaller ones give 0): Cephes'
-/// single-precision polynomial, within 1 ulp of `f32::exp`, written without calls or
-/// branches so that it vectorises. `f32::exp` calls libm once per value, which cost
-/// about a twentieth of a point match.
-#[multiversion::multiversion(targets("x86_64+avx2+fma", "x86_64+sse4.2"))]
-pub(crate) fn exp_in_place(vs: &mut [f32]) {
-    const LOG2E: f32 = std::f32::consts::LOG2_E;
-    // ln 2 split in two so that `n·ln 2` is subtracted without rounding error.
-    const LN2_HI: f32 = 0.693_359_4;
-    const LN2_LO: f32 = -2.121_944_4e-4;
-    for v in vs.iter_mut() {
-        let x = v.clamp(-87.0, 0.0);
-        let n = (x * LOG2E + 0.5).floor();
-        let r = x - n * LN2_HI - n * LN2_LO;
-        let mut p = 1.987_569_1e-4_f32;
-        p = p * r + 1.398_199_9e-3;
-        p = p * r + 8.333_452e-3;
-        p = p * r + 4.166_579_6e-2;
-        p = p * r + 0.166_666_65;
-        p = p * r + 0.5;
-        let e = p * r * r + r + 1.0;
-        // 2ⁿ from its exponent bits. n + 127 is a whole number in 1..=127 after the
-        // clamp; added to 2²³ it lands in the mantissa's low bits, which spares the
-        // saturating float-to-integer cast that does not vectorise.
-        let biased = (n + (127.0 + 8_388_608.0)).to_bits() & 0x7f_ffff;
-        let scale = f32::from_bits(biased << 23);
-        *v = if *v < -87.0 { 0.0 } else { e * scale };
+    for v in out.iter_mut() {
+        *v = v.exp();
     }
+    out
 }
 
 /// 5×5 census bits (24 per pixel) for a `cols`×`rows` block whose top-left pixel is

@@ -310,32 +310,3 @@ fn paper_method_gives_integer_disparity_by_eq9() {
     let i = (14 - m.curve_min_disp) as usize;
     assert_eq!(argmin(&m.curve), i);
 }
-
-#[test]
-fn exp_in_place_follows_f32_exp() {
-    // Every exponent support weights can produce, finely spaced, and the ends.
-    let mut xs: Vec<f32> = (0..=200_000)
-        .map(|i| -87.0 * i as f32 / 200_000.0)
-        .collect();
-    xs.extend([
-        0.0,
-        -0.0,
-        -1e-30,
-        -86.99,
-        -87.0,
-        -87.5,
-        -1e4,
-        f32::NEG_INFINITY,
-    ]);
-    let mut got = xs.clone();
-    exp_in_place(&mut got);
-    for (&x, &e) in xs.iter().zip(&got) {
-        if x < -87.0 {
-            assert_eq!(e, 0.0, "exp({x})");
-            continue;
-        }
-        let want = x.exp();
-        let ulps = (e.to_bits() as i64 - want.to_bits() as i64).abs();
-        assert!(ulps <= 1, "exp({x}) = {e}, f32::exp {want} ({ulps} ulp)");
-    }
-}
