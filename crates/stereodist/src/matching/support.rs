@@ -46,6 +46,16 @@ mod limits {
     pub const MAX_SIGMA_PX: f64 = 0.75;
     /// Share of the support's weight the robust fit must keep as inliers.
     pub const MIN_INLIER_SHARE: f64 = 0.8;
+    /// Residuals beyond this many robust standard deviations are outliers for
+    /// [`MIN_INLIER_SHARE`]: the usual cut-off of Tukey's biweight.
+    pub const INLIER_CUT: f64 = 4.685;
+    /// The biweight's own cut-off in the fit, robust standard deviations. On a plain
+    /// surface the median residual is the noise, and the outline pixels that locate
+    /// the surface, mixed with whatever background lies behind them, have residuals
+    /// several times that: cut at the usual 4.685 the fit drops some of them and
+    /// settles up to 1.1 % off on a board 17 px wide (0.5 % at 8); the background a
+    /// box takes in, tens of grey levels off, still goes.
+    pub const FIT_CUT: f64 = 8.0;
     /// Smallest side of a support that is located by its outline alone, px: below it
     /// the background that every outline pixel mixes with moves the answer by more
     /// than the fit can tell.
@@ -511,6 +521,7 @@ fn robust_fit(px: &[Px], s: &Support, rb: &RightBlock) -> Option<Fit> {
     let (rblock, rx0, rw) = (&rb.data, rb.x0, rb.w);
     let mut theta = [d0, 1.0, 0.0];
     let mut robust = vec![1.0f64; px.len()];
+    let mut inlier = vec![true; px.len()];
     let mut last = None;
     for it in 0..10 {
         let [d, g, o] = theta;
@@ -526,7 +537,7 @@ fn robust_fit(px: &[Px], s: &Support, rb: &RightBlock) -> Option<Fit> {
         let i0 = xs0.floor();
         let (cv, cd) = cubic_taps(xs0 - i0);
         let c0 = i0 as usize - 1 - rx0;
-        for (p, &rw_) in px.iter().zip(&robust) {
+        for ((p, &rw_), &inside) in px.iter().zip(&robust).zip(&inlier) {
             let c = c0 + p.u;
             let row = &rblock[p.v * rw + c..p.v * rw + c + 4];
             let (mut rv, mut rd) = (0.0, 0.0);
@@ -539,6 +550,9 @@ fn robust_fit(px: &[Px], s: &Support, rb: &RightBlock) -> Option<Fit> {
             res.push(r);
             let k = p.k as f64 * rw_;
             wall += p.k as f64;
+            if inside {
+                kept += p.k as f64;
+            }
             if k <= 0.0 {
                 continue;
             }
@@ -557,7 +571,6 @@ fn robust_fit(px: &[Px], s: &Support, rb: &RightBlock) -> Option<Fit> {
             }
             sse += k * r * r;
             wsum += k;
-            kept += p.k as f64;
         }
         let sym = |a: [f64; 6]| [[a[0], a[1], a[2]], [a[1], a[3], a[4]], [a[2], a[4], a[5]]];
         let (jtj, meat) = (sym(n), sym(m));
@@ -584,7 +597,7 @@ fn robust_fit(px: &[Px], s: &Support, rb: &RightBlock) -> Option<Fit> {
             return None;
         }
         if it >= 1 {
-            tukey_weights(&res, &mut robust);
+            tukey_weights(&res, &mut robust, &mut inlier);
         }
         if it >= 3 && step[0].abs() < 1e-3 {
             break;
@@ -658,20 +671,23 @@ fn left_spread(px: &[Px], wall: f64) -> f64 {
         .max(1e-9)
 }
 
-/// Tukey's biweight on the residuals, scaled by their median absolute value; the scale
-/// never drops below the noise of 8-bit pictures.
-fn tukey_weights(res: &[f64], robust: &mut [f64]) {
+/// Tukey's biweight on the residuals at [`limits::FIT_CUT`] robust standard deviations
+/// (the median absolute residual, scaled; never below the noise of 8-bit pictures),
+/// and which residuals lie within [`limits::INLIER_CUT`] of them.
+fn tukey_weights(res: &[f64], robust: &mut [f64], inlier: &mut [bool]) {
     let mut a: Vec<f64> = res.iter().map(|r| r.abs()).collect();
     let mid = a.len() / 2;
     a.select_nth_unstable_by(mid, f64::total_cmp);
-    let c = 4.685 * (a[mid] * 1.4826).max(1.0);
-    for (rw, r) in robust.iter_mut().zip(res) {
+    let scale = (a[mid] * 1.4826).max(1.0);
+    let c = limits::FIT_CUT * scale;
+    for ((rw, inside), r) in robust.iter_mut().zip(inlier.iter_mut()).zip(res) {
         let t = r / c;
         *rw = if t.abs() < 1.0 {
             (1.0 - t * t).powi(2)
         } else {
             0.0
         };
+        *inside = r.abs() < limits::INLIER_CUT * scale;
     }
 }
 

@@ -60,11 +60,11 @@ fn err_pct(r: &Reading) -> Option<f64> {
     r.2.map(|d| (d - r.0).abs() / r.0 * 100.0)
 }
 
-/// Cross boards: every click `ok` and within 1 %, every `ok` box within 1 %; plain
+/// Cross boards: every click `ok` and within 1 %, every `ok` box within 0.15 %; plain
 /// boards: every `ok` click within 2 % and at least 4 of 6 measured, every `ok` box
-/// within 1.2 %. (Measured: every cross click `ok`, worst 0.22 %, boxes 0.12 %; plain
-/// clicks 0.15 %, 4 of 6 at every baseline; plain boxes all `ok`, worst 1.10 % at 60 m
-/// and B = 0.2 m, a 17 px board: the issue's 1 % missed there.)
+/// within 0.6 % (the issue asks 1 % of both). (Measured: every cross click `ok`, worst
+/// 0.22 %, boxes 0.12 %; plain clicks 0.10 %, 4 of 6 at every baseline; plain boxes all
+/// `ok`, worst 0.50 % at 60 m, a 17 px board.)
 #[test]
 fn paper_targets_at_their_centres_and_in_boxes() {
     for kind in [BoardKind::Cross, BoardKind::Plain] {
@@ -90,8 +90,8 @@ fn paper_targets_at_their_centres_and_in_boxes() {
                 if q.1 == Status::Ok {
                     let e = err_pct(q).unwrap();
                     let box_limit = match kind {
-                        BoardKind::Cross => 1.0,
-                        BoardKind::Plain => 1.2,
+                        BoardKind::Cross => 0.15,
+                        BoardKind::Plain => 0.6,
                     };
                     assert!(e <= box_limit, "{kind:?} B={b} {} m box: {e:.2} %", q.0);
                 }
@@ -101,6 +101,39 @@ fn paper_targets_at_their_centres_and_in_boxes() {
                 BoardKind::Plain => 4,
             };
             assert!(measured >= need, "{kind:?} B={b}: {measured} of 6 measured");
+        }
+    }
+}
+
+/// Plain boards of other sizes before other backdrops, every box `ok` within its limit:
+/// 0.4 m boards (11 px at 60 m) before a backdrop at 1 km, within 0.85 % (measured
+/// worst 0.78 %); 1 m boards before a backdrop at 100 m, whose disparity is 0.6 of the
+/// 60 m board's, within 1.4 % (measured 1.33 %: the background mixing into the outline
+/// moves so little against the board that the fit cannot tell them apart, and the
+/// issue's 1 % is missed there).
+#[test]
+fn plain_boxes_before_other_backdrops() {
+    for (board_m, backdrop_m, limit) in [(0.4, 1000.0, 0.85), (1.0, 100.0, 1.4)] {
+        let t = TargetScene {
+            kind: BoardKind::Plain,
+            board_m,
+            backdrop_m,
+            ..TargetScene::default()
+        };
+        for b in [0.2, 0.5, 0.7] {
+            for (_, q) in readings(&t, b, |_| {}) {
+                assert_eq!(
+                    q.1,
+                    Status::Ok,
+                    "{board_m} m board, backdrop {backdrop_m} m, B={b}: {q:?}"
+                );
+                let e = err_pct(&q).unwrap();
+                assert!(
+                    e <= limit,
+                    "{board_m} m board, backdrop {backdrop_m} m, B={b}, {} m box: {e:.2} %",
+                    q.0
+                );
+            }
         }
     }
 }
