@@ -512,9 +512,10 @@ struct Fit {
 /// Fits `left ≈ g · right(x − d, y + dy) + o` over the support by Gauss–Newton, both
 /// pictures smoothed a little (`px` carries the smoothed left grey levels) and the
 /// right one interpolated by cubic convolution, re-weighting the pixels by their
-/// residuals (Tukey's biweight at 4.7 robust standard deviations): what the robust fit
-/// drops, the background a box took in or a pixel seen only by the left camera, does
-/// not pull the answer.
+/// residuals (Tukey's biweight at [`limits::FIT_CUT`] robust standard deviations): what
+/// the robust fit drops, the background a box took in or a pixel seen only by the left
+/// camera, does not pull the answer. The inlier share counts the residuals within
+/// [`limits::INLIER_CUT`].
 fn robust_fit(px: &[Px], s: &Support, rb: &RightBlock) -> Option<Fit> {
     const MOVE: f64 = RightBlock::MOVE;
     let d0 = rb.centre;
