@@ -37,6 +37,22 @@ pub struct DenseArgs {
     /// SGM paths: 8, or 4 (faster, streakier). SGM only.
     #[arg(long, default_value = "8", value_parser = parse_paths)]
     pub paths: Paths,
+    /// Spacing, px, of the 9×7 neighbours SGM's census compares: auto (1 for pictures
+    /// sharp at the pixel level or under a megapixel, more where the detail is several
+    /// px wide, as in upscaled or soft camera pictures), or 1 to 4.
+    #[arg(long, default_value = "auto", value_name = "auto|PX", value_parser = parse_census_step)]
+    pub census_step: usize,
+}
+
+/// `auto` is 0, the library's "from the picture".
+fn parse_census_step(s: &str) -> Result<usize, String> {
+    match s {
+        "auto" => Ok(0),
+        _ => match s.parse::<usize>() {
+            Ok(n @ 1..=4) => Ok(n),
+            _ => Err(format!("expected auto or 1 to 4 (px), found {s}")),
+        },
+    }
 }
 
 fn parse_cost(s: &str) -> Result<DenseCost, String> {
@@ -110,6 +126,7 @@ impl DepthArgs {
             method: self.method,
             cost: self.dense.cost,
             paths: self.dense.paths,
+            census_step: self.dense.census_step,
             fill: self.fill,
             memory_limit: self
                 .memory_limit
@@ -324,8 +341,16 @@ fn report(
         opts.method.name(),
         match opts.method {
             DenseMethod::Sgm => format!(
-                " ({}, {} paths)",
+                " ({}{}, {} paths)",
                 opts.cost.name(),
+                match (opts.cost, opts.census_step) {
+                    (DenseCost::Census, 0) => format!(
+                        ", step {} px from the picture",
+                        stereodist::dense::census_step(pair.matching_pictures().0)
+                    ),
+                    (DenseCost::Census, n) => format!(", step {n} px"),
+                    _ => String::new(),
+                },
                 if opts.paths == Paths::Four { 4 } else { 8 }
             ),
             DenseMethod::Bm => format!(" ({}, {} px blocks)", opts.cost.name(), opts.block),

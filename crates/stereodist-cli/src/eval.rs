@@ -127,6 +127,7 @@ fn eval_case(case: &Case, methods: &[DenseMethod], a: &EvalArgs) -> Result<CaseR
         nd = opts.num_disparities();
         opts.cost = a.dense.cost;
         opts.paths = a.dense.paths;
+        opts.census_step = a.dense.census_step;
         if let Some(p) = a.p1 {
             opts.p1 = p;
         }

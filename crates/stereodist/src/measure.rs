@@ -360,6 +360,14 @@ fn measure_auto(
     } else {
         None
     };
+    // Maps of crops take the whole picture's census step, not each crop's own.
+    let range = match whole {
+        None => DenseOptions {
+            census_step: crate::dense::census_step(left),
+            ..range
+        },
+        Some(_) => range,
+    };
     points
         .par_iter()
         .zip(matches)

@@ -1068,8 +1068,12 @@ fn depth_on_the_demo_writes_every_file_with_the_markers_at_their_depth() {
         summary_value(&stdout, "size"),
         format!("{DEMO_WIDTH}x{DEMO_HEIGHT} px")
     );
-    assert!(summary_value(&stdout, "method")
-        .starts_with("sgm (census, 8 paths), disparities 0..=72 px"));
+    let method = summary_value(&stdout, "method");
+    assert!(
+        method.starts_with("sgm (census, step ")
+            && method.contains(" px from the picture, 8 paths), disparities 0..=72 px"),
+        "{method}"
+    );
     assert!(
         summary_value(&stdout, "camera").contains("focal 1715.6 px"),
         "{stdout}"

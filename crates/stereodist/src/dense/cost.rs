@@ -46,42 +46,141 @@ const CR_Y: usize = 3;
 /// centre. Borders replicate the edge pixels.
 #[cfg(test)]
 pub(crate) fn census(img: &[u8], w: usize, h: usize) -> Vec<u64> {
-    census_window::<CR_X, CR_Y>(img, w, h, 0..h)
+    census_window::<CR_X, CR_Y>(img, w, h, 0..h, 1)
 }
 
-/// The census transform of the rows `rows` over a `(2 RX + 1) × (2 RY + 1)` window
-/// (at most 64 bits).
+/// Largest [`census_step`]: a 33 × 25 px reach, tried up to pictures upscaled 4×.
+pub(crate) const MAX_CENSUS_STEP: usize = 4;
+
+/// Pictures smaller than this keep [`census_step`] 1 whatever their detail: there
+/// objects are few pixels across, and the wider reach fattens depth edges more than
+/// it steadies the costs. A rendered 200 × 120 board before a wall, whose texture is
+/// 2 px wide, gave 60 of 420 occluded px a wrong value with step 2 (31 with step 1); a
+/// rectified 640 × 480 chessboard lost 6 of 54 corners to holes.
+const MIN_WIDE_CENSUS_PX: usize = 1_000_000;
+
+/// The spacing of the census neighbours that suits a picture: 1 for pictures sharp at
+/// the pixel level, about `k` for pictures whose detail is `k` px wide (upscaled,
+/// soft lenses, heavy demosaicing, as camera-resolution pictures often are). There a
+/// 9 × 7 px census sees too little to tell neighbouring disparities apart, and the
+/// map is speckled; spreading the same 62 comparisons over `k` times the reach costs
+/// nothing extra. Motorcycle upscaled 2×, 3× and 4× gave bad-2 (filled) of
+/// 7.10 / 11.18 / 16.96 % with step 1 and 6.55 / 10.45 / 14.46 % with the step chosen
+/// here (2, 2, 3); on the shared pictures a step of 2 costs up to 1.6 points, and they
+/// all get 1 (all are below [`MIN_WIDE_CENSUS_PX`] too, but the measure gives them 1
+/// by itself).
+///
+/// The measure: `S(s)`, the mean squared difference of pixels `s` apart (rows and
+/// columns) less twice the noise variance (Immerkær's estimate, so that noise does
+/// not pass for detail). Detail `k` px wide makes differences grow almost in
+/// proportion up to `s ≈ k`: `√(S(2s) / S(s))` is near 2 there and falls to 1.4–1.8
+/// beyond (1.48–1.79 at `s = 1` on every picture of `../shared/data`, 1.85–1.95 on
+/// the upscaled ones). The step is the first `s` where it is at most 1.82.
+pub(crate) fn census_step(img: &[u8], w: usize, h: usize) -> usize {
+    let reach = 2 * MAX_CENSUS_STEP;
+    if w * h < MIN_WIDE_CENSUS_PX || w <= 2 * reach || h <= 2 * reach {
+        return 1;
+    }
+    let row = |y: usize| &img[y * w..(y + 1) * w];
+    let lap: u64 = (1..h - 1)
+        .into_par_iter()
+        .map(|y| laplacian_abs_sum(row(y - 1), row(y), row(y + 1)))
+        .sum();
+    let sigma = (std::f64::consts::PI / 2.0).sqrt() / 6.0 * lap as f64 / ((w - 2) * (h - 2)) as f64;
+    let detail = |s: usize| {
+        let along: u64 = (0..h)
+            .into_par_iter()
+            .map(|y| squared_diff_sum(&row(y)[s..], &row(y)[..w - s]))
+            .sum();
+        let across: u64 = (0..h - s)
+            .into_par_iter()
+            .map(|y| squared_diff_sum(row(y + s), row(y)))
+            .sum();
+        let m = (along as f64 / ((w - s) * h) as f64 + across as f64 / (w * (h - s)) as f64) / 2.0;
+        (m - 2.0 * sigma * sigma).max(1e-6)
+    };
+    let d: Vec<f64> = (0..=reach)
+        .map(|s| if s == 0 { 0.0 } else { detail(s) })
+        .collect();
+    (1..=MAX_CENSUS_STEP)
+        .find(|&s| (d[2 * s] / d[s]).sqrt() <= 1.82)
+        .unwrap_or(MAX_CENSUS_STEP)
+}
+
+simd_fn! {
+    /// `Σ (a − b)²`.
+    fn squared_diff_sum(a: &[u8], b: &[u8]) -> u64 {
+        // Chunks of 4096 keep each partial sum within a `u32` (4096 · 255² < 2³²).
+        a.chunks(4096)
+            .zip(b.chunks(4096))
+            .map(|(a, b)| {
+                a.iter()
+                    .zip(b)
+                    .map(|(&x, &y)| {
+                        let d = x as i32 - y as i32;
+                        (d * d) as u32
+                    })
+                    .sum::<u32>() as u64
+            })
+            .sum()
+    }
+}
+
+simd_fn! {
+    /// `Σ |L|` over the inner pixels of row `mid`, `L` Immerkær's noise mask
+    /// `[1 −2 1; −2 4 −2; 1 −2 1]`, which cancels any plane and most edges.
+    fn laplacian_abs_sum(up: &[u8], mid: &[u8], down: &[u8]) -> u64 {
+        let w = mid.len();
+        let mut sum = 0u64;
+        for x0 in (1..w - 1).step_by(4096) {
+            let x1 = (x0 + 4096).min(w - 1);
+            let mut part = 0u32;
+            for x in x0..x1 {
+                let p = |r: &[u8], i: usize| r[i] as i32;
+                let edge = |r: &[u8]| p(r, x - 1) - 2 * p(r, x) + p(r, x + 1);
+                part += (edge(up) - 2 * edge(mid) + edge(down)).unsigned_abs();
+            }
+            sum += part as u64;
+        }
+        sum
+    }
+}
+
+/// The census transform of the rows `rows` over a `(2 RX + 1) × (2 RY + 1)` grid of
+/// neighbours `step` px apart (at most 64 bits).
 fn census_window<const RX: usize, const RY: usize>(
     img: &[u8],
     w: usize,
     h: usize,
     rows: std::ops::Range<usize>,
+    step: usize,
 ) -> Vec<u64> {
     const { assert!((2 * RX + 1) * (2 * RY + 1) <= 65) };
-    let pw = w + 2 * RX;
-    let ph = rows.len() + 2 * RY;
+    let (ex, ey) = (RX * step, RY * step);
+    let pw = w + 2 * ex;
+    let ph = rows.len() + 2 * ey;
     let mut padded = vec![0u8; pw * ph];
     for py in 0..ph {
-        let sy = (rows.start + py).saturating_sub(RY).min(h - 1);
+        let sy = (rows.start + py).saturating_sub(ey).min(h - 1);
         let src = &img[sy * w..(sy + 1) * w];
         let dst = &mut padded[py * pw..(py + 1) * pw];
-        dst[..RX].fill(src[0]);
-        dst[RX..RX + w].copy_from_slice(src);
-        dst[RX + w..].fill(src[w - 1]);
+        dst[..ex].fill(src[0]);
+        dst[ex..ex + w].copy_from_slice(src);
+        dst[ex + w..].fill(src[w - 1]);
     }
     let mut out = vec![0u64; w * rows.len()];
     out.par_chunks_mut(w)
         .enumerate()
-        .for_each(|(y, row)| census_row(&padded, pw, y, RX, RY, row));
+        .for_each(|(y, row)| census_row(&padded, pw, y, RX, RY, step, row));
     out
 }
 
 simd_fn! {
     /// Eight neighbours at a time are compared in byte lanes (32 per AVX2 register),
     /// then each byte is widened once into its place in the `u64`.
-    fn census_row(padded: &[u8], pw: usize, y: usize, rx: usize, ry: usize, out: &mut [u64]) {
+    fn census_row(padded: &[u8], pw: usize, y: usize, rx: usize, ry: usize, step: usize, out: &mut [u64]) {
         let w = out.len();
-        let centre = &padded[(y + ry) * pw + rx..][..w];
+        let centre = &padded[(y + ry * step) * pw + rx * step..][..w];
         out.fill(0);
         let mut byte = vec![0u8; w];
         let offsets = (0..=2 * ry)
@@ -90,7 +189,7 @@ simd_fn! {
         let mut bit = 0;
         let mut group = 0;
         for (dy, dx) in offsets {
-            let nb = &padded[(y + dy) * pw + dx..][..w];
+            let nb = &padded[(y + dy * step) * pw + dx * step..][..w];
             if bit == 0 {
                 byte.fill(0);
             }
@@ -152,7 +251,7 @@ impl CostSource {
         min_disp: i32,
         nd: usize,
     ) -> Self {
-        Self::rows(kind, left, right, w, h, min_disp, nd, 0..h)
+        Self::rows(kind, left, right, w, h, min_disp, nd, 0..h, 1)
     }
 
     /// A source of the rows `rows` only (census transforms take 16 bytes a pixel, so
@@ -167,12 +266,13 @@ impl CostSource {
         min_disp: i32,
         nd: usize,
         rows: std::ops::Range<usize>,
+        census_step: usize,
     ) -> Self {
         let y0 = rows.start;
         let reverse_rows = |v: &mut [u64]| v.chunks_mut(w).for_each(|r| r.reverse());
         let kind = match kind {
             DenseCost::Census => {
-                let c = |img| census_window::<CR_X, CR_Y>(img, w, h, rows.clone());
+                let c = |img| census_window::<CR_X, CR_Y>(img, w, h, rows.clone(), census_step);
                 let (left, mut right_rev) = rayon::join(|| c(left), || c(right));
                 reverse_rows(&mut right_rev);
                 Kind::Census { left, right_rev }
@@ -356,6 +456,52 @@ mod tests {
         assert_eq!(&row[0..4], &[0, o, o, o]);
         assert_eq!(row[6 * 4], 0);
         assert_eq!(row[6 * 4 + 1], 62, "bright centre vs its dark neighbour");
+    }
+
+    /// A `w × h` picture of random grey levels on a lattice `k` px apart, bilinear in
+    /// between (detail `k` px wide), plus uniform noise of ± `noise` grey levels.
+    fn lattice(w: usize, h: usize, k: usize, noise: f64, seed: u64) -> Vec<u8> {
+        let mut state = seed;
+        let mut next = move || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            (state >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let (lw, lh) = (w / k + 2, h / k + 2);
+        let grid: Vec<f64> = (0..lw * lh).map(|_| 40.0 + 170.0 * next()).collect();
+        let mut img = vec![0u8; w * h];
+        for y in 0..h {
+            for x in 0..w {
+                let (gx, gy) = (x as f64 / k as f64, y as f64 / k as f64);
+                let (x0, y0) = (gx as usize, gy as usize);
+                let (ax, ay) = (gx - x0 as f64, gy - y0 as f64);
+                let g = |i: usize, j: usize| grid[j * lw + i];
+                let v = (g(x0, y0) * (1.0 - ax) + g(x0 + 1, y0) * ax) * (1.0 - ay)
+                    + (g(x0, y0 + 1) * (1.0 - ax) + g(x0 + 1, y0 + 1) * ax) * ay;
+                img[y * w + x] = (v + noise * (2.0 * next() - 1.0)).round().clamp(0.0, 255.0) as u8;
+            }
+        }
+        img
+    }
+
+    #[test]
+    fn census_step_needs_wide_detail_and_a_megapixel() {
+        // Random grey levels k px apart, bilinear between them, get steps that grow
+        // with k (a lattice's differences stop growing sooner than those of a natural
+        // picture upscaled k×, so the steps are below k). Pixel-sized detail gets 1.
+        let (w, h) = (1200, 900);
+        let steps: Vec<usize> = [1, 3, 6, 9]
+            .map(|k| census_step(&lattice(w, h, k, 0.0, 3), w, h))
+            .to_vec();
+        assert_eq!(steps, [1, 1, 2, 3]);
+        // Noise does not pass for detail, nor hide it.
+        assert_eq!(census_step(&lattice(w, h, 1, 8.0, 4), w, h), 1);
+        assert_eq!(census_step(&lattice(w, h, 9, 4.0, 4), w, h), 3);
+        // The same soft detail in a picture under a megapixel keeps step 1.
+        let soft = lattice(w, h, 9, 0.0, 3);
+        let part: Vec<u8> = soft.chunks(w).flat_map(|r| r[..1000].to_vec()).collect();
+        assert_eq!(census_step(&part, 1000, h), 1);
     }
 
     #[test]

@@ -193,6 +193,12 @@ pub struct DenseOptions {
     /// whereas occlusions and mismatches stay invalid. Filled pixels have confidence 0.
     /// On by default for SGM.
     pub fill_surfaces: bool,
+    /// SGM's census compares each pixel with 9 × 7 neighbours this many px apart;
+    /// 0 (the default) chooses from the picture: 1 where it is sharp at the pixel
+    /// level or smaller than 1 MP, up to 4 where its detail is several px wide, as in
+    /// upscaled or soft camera-resolution pictures (see `census_step` in
+    /// `dense/cost.rs` for the measure and the figures). At most 4.
+    pub census_step: usize,
     /// Most bytes the matcher may hold at once (its own buffers, not the caller's
     /// pictures); a run that would need more is refused before anything is allocated
     /// (see [`DenseOptions::memory_plan`]). SGM holds its aggregated costs for a
@@ -244,6 +250,7 @@ impl DenseOptions {
             // BM's windows already reach the plain surfaces' edges, and its holes are
             // mostly mismatches: measured on the shared cases, it gains little.
             fill_surfaces: method == DenseMethod::Sgm,
+            census_step: 0,
             memory_limit: DEFAULT_MEMORY_LIMIT,
         }
     }
@@ -386,6 +393,16 @@ impl DenseOptions {
                 ),
             ));
         }
+        if self.census_step > cost::MAX_CENSUS_STEP {
+            return Err(Error::invalid(
+                "census step",
+                format!(
+                    "must be 0 (from the picture) to {}, found {}",
+                    cost::MAX_CENSUS_STEP,
+                    self.census_step
+                ),
+            ));
+        }
         if self.p1 == 0 || self.p1 > MAX_PENALTY {
             return Err(Error::invalid(
                 "p1",
@@ -484,6 +501,12 @@ impl DisparityMap {
     }
 }
 
+/// The census step that [`DenseOptions::census_step`] 0 chooses for this (left)
+/// picture: for maps of parts of a picture, which should use the whole picture's.
+pub fn census_step(left: &GrayImage) -> usize {
+    cost::census_step(&cost::to_u8(left), left.width(), left.height())
+}
+
 /// Dense left-referenced disparity of a rectified pair: [`DenseMatcher`] used once.
 ///
 /// Errors: pictures of different sizes, an empty picture, a range that does not fit
@@ -562,6 +585,10 @@ impl DenseMatcher {
                 opts,
                 &mut self.volume,
                 plan.strip_rows,
+                match opts.census_step {
+                    0 => cost::census_step(&l8, w, h),
+                    s => s,
+                },
                 progress,
             ),
             DenseMethod::Bm => bm::run(opts.cost, &l8, &r8, w, h, opts, progress),

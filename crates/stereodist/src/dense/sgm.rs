@@ -64,7 +64,8 @@ pub(crate) const WARMUP_ROWS: usize = 48;
 /// runs through the strips without a break (its path buffers carry over), so its
 /// result is exact; the ↑ pass of each strip starts [`WARMUP_ROWS`] below it. Both
 /// passes of a strip run concurrently. When `strip_rows ≥ H` this is one pass each
-/// over the whole picture. `progress` is told the share of rows finished.
+/// over the whole picture. `census_step`: see [`super::cost::census_step`].
+/// `progress` is told the share of rows finished.
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn run(
     kind: DenseCost,
@@ -75,6 +76,7 @@ pub(crate) fn run(
     opts: &DenseOptions,
     volume: &mut Vec<u16>,
     strip_rows: usize,
+    census_step: usize,
     progress: &(dyn Fn(f64) + Sync),
 ) -> DisparityMap {
     let strip_rows = strip_rows.clamp(1, h);
@@ -90,6 +92,7 @@ pub(crate) fn run(
             min_disp,
             nd,
             y0..(y1 + WARMUP_ROWS).min(h),
+            census_step,
         )
     };
     let first = source(0, strip_rows.min(h));

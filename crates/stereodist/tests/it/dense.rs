@@ -189,6 +189,78 @@ fn strips_keep_the_accuracy() {
     }
 }
 
+/// `c` upscaled `k`× (pictures bilinear, truth and mask nearest, disparities × `k`),
+/// as a camera-resolution picture whose detail spans several pixels.
+fn upscaled(c: &stereodist::tooling::Case, k: usize) -> stereodist::tooling::Case {
+    let (w, h) = (c.width * k, c.height * k);
+    let up = |img: &stereodist::GrayImage| {
+        stereodist::GrayImage::from_fn(w, h, |x, y| {
+            let at = |v: usize| (v as f64 + 0.5) / k as f64 - 0.5;
+            img.sample(at(x), at(y))
+        })
+    };
+    let near = |x: usize, y: usize| (y / k) * c.width + x / k;
+    let mut out = c.clone();
+    out.left = up(&c.left);
+    out.right = up(&c.right);
+    out.truth = (0..w * h)
+        .map(|i| c.truth[near(i % w, i / w)] * k as f32)
+        .collect();
+    out.mask = c
+        .mask
+        .as_ref()
+        .map(|m| (0..w * h).map(|i| m[near(i % w, i / w)]).collect());
+    out.ndisp = c.ndisp * k;
+    out.width = w;
+    out.height = h;
+    out
+}
+
+#[test]
+fn upscaled_pictures_take_a_wider_census() {
+    // Motorcycle 2× (1482 × 994, bilinear): its detail spans 2 px, and the 9 × 7
+    // census of neighbours 2 px apart tells disparities apart where adjacent ones
+    // cannot. Measured: step 2 chosen, bad-2 filled 6.49 % against 6.93 % with step 1;
+    // the picture at its own size keeps step 1.
+    let Some(data) = data_dir() else { return };
+    let c = load_case(&spec(&data, "middlebury/2014Q/Motorcycle")).unwrap();
+    assert_eq!(stereodist::dense::census_step(&c.left), 1);
+    let big = upscaled(&c, 2);
+    assert_eq!(stereodist::dense::census_step(&big.left), 2);
+    let auto = eval_options(&big, DenseMethod::Sgm, None);
+    assert_eq!(auto.census_step, 0, "the default chooses from the picture");
+    let narrow = stereodist::DenseOptions {
+        census_step: 1,
+        ..auto.clone()
+    };
+    let (a, n) = (
+        evaluate(&big, &auto, 1).unwrap().score,
+        evaluate(&big, &narrow, 1).unwrap().score,
+    );
+    eprintln!(
+        "Motorcycle 2x: bad2 filled {:.2} % (chosen step), {:.2} % (step 1); d1 {:.2} / {:.2} %",
+        a.bad2_filled_pct, n.bad2_filled_pct, a.d1_filled_pct, n.d1_filled_pct
+    );
+    assert!(
+        a.bad2_filled_pct < n.bad2_filled_pct - 0.3,
+        "bad-2 {:.2} vs {:.2}",
+        a.bad2_filled_pct,
+        n.bad2_filled_pct
+    );
+    assert!(
+        a.d1_filled_pct < n.d1_filled_pct,
+        "D1 {:.2} vs {:.2}",
+        a.d1_filled_pct,
+        n.d1_filled_pct
+    );
+    let wide = stereodist::DenseOptions {
+        census_step: 5,
+        ..auto
+    };
+    let e = wide.validate(big.width).unwrap_err().to_string();
+    assert!(e.contains("census step") && e.contains("found 5"), "{e}");
+}
+
 #[test]
 fn memory_limit_refuses_before_allocating() {
     // 1600 px wide, 1600 disparities: about 5 GB of costs in one volume. In strips it
