@@ -51,10 +51,16 @@ const PREFETCH_PX: usize = 4;
 
 /// Rows of upward-pass warm-up below a strip (see [`run`]): the ↑, ↖, ↗ paths that
 /// enter a strip from below start this far under it, from zero. Influence along a
-/// path decays by about `P1`…`P2` per pixel of texture, so 48 rows leave the strip's
-/// result nearly the same as one pass over the whole picture (measured: strips of
-/// about 60 rows change bad-2 and D1 by at most 0.01 points on Motorcycle and KITTI).
-pub(crate) const WARMUP_ROWS: usize = 48;
+/// path decays by about `P1`…`P2` per pixel of texture, so a few dozen rows leave the
+/// strip's result nearly the same as one pass over the whole picture. The warm-up is
+/// work the downward pass has no share of, so its core idles meanwhile: with strips
+/// of `n` rows two threads can be at most `(2n + WARMUP_ROWS) / (n + WARMUP_ROWS)`
+/// times as fast as one (1.74 for the 140-row strips of a 2964 px wide picture at 288
+/// disparities with 48 rows, 1.85 with 24). Measured with 48 → 24 rows: Motorcycle
+/// upscaled 4× (strips of 140 rows) bad-2 filled 14.46 → 14.47 %, D1 5.26 → 5.27 %;
+/// strips of about 60 rows against one pass, Motorcycle bad-2 4.24 → 4.24 %, KITTI
+/// 000000 D1 7.12 → 7.15 %.
+pub(crate) const WARMUP_ROWS: usize = 24;
 
 /// SGM into `volume`, which holds `strip_rows` rows of aggregated costs
 /// (`strip_rows · W · np16` `u16`s) and is kept by the caller so that repeated calls

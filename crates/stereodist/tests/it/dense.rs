@@ -154,7 +154,7 @@ fn limit_for_strips(
 fn strips_keep_the_accuracy() {
     // Thin strips restart SGM's upward paths below each strip; with the warm-up the
     // map hardly changes. Measured: Motorcycle 4.24 → 4.24 % bad-2 filled with
-    // strips of 58 rows, KITTI 000000 7.17 → 7.18 % D1 with strips of 62.
+    // strips of 58 rows, KITTI 000000 7.12 → 7.15 % D1 with strips of 62.
     let Some(data) = data_dir() else { return };
     for (case, limit_pts) in [
         ("middlebury/2014Q/Motorcycle", 0.1),
