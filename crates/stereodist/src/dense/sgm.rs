@@ -27,6 +27,7 @@ use super::cost::CostSource;
 use super::post::{wta_row, WtaParams};
 use super::simd::{lanes_fn, prefetch, Bytes, Lanes, BYTES, LANES};
 use super::{DenseCost, DenseOptions, DisparityMap, Paths};
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering::Relaxed};
 use std::sync::Mutex;
 
 /// Padding of the byte path buffers at `d = −1` and `d = D` and of padding lanes:
@@ -38,6 +39,13 @@ struct Row<'a> {
     /// `S[x·np16 + k]`, a slice of the caller's volume.
     s: &'a mut [u16],
     visits: u8,
+    /// The winners are taken (`disp`, `conf` filled). The pass that completes a row
+    /// takes them at once, while the row is in cache, except that the ↑ pass leaves
+    /// them to the ↓ pass's core while that pass is still walking: the ↑ pass has the
+    /// warm-up and, meeting the ↓ pass below the middle, more rows to complete, so
+    /// otherwise the ↓ core idles (at 2964×1988 / 288 disparities the ↑ pass took
+    /// 157 ms a strip against the ↓ pass's 92).
+    decided: bool,
     disp: Vec<f32>,
     conf: Vec<f32>,
 }
@@ -117,7 +125,7 @@ pub(crate) fn run(
     let mut down_crow = first.as_ref().unwrap().new_row(SENTINEL);
     let mut up_crow = down_crow.clone();
     let mut scratch = vec![0u16; if strip_rows < h { w * np16 } else { 0 }];
-    let done = std::sync::atomic::AtomicUsize::new(0);
+    let done = AtomicUsize::new(0);
     let row_img = |y: usize| &img[y * w..(y + 1) * w];
     for y0 in (0..h).step_by(strip_rows) {
         let y1 = (y0 + strip_rows).min(h);
@@ -129,11 +137,26 @@ pub(crate) fn run(
                 Mutex::new(Row {
                     s,
                     visits: 0,
+                    decided: false,
                     disp: Vec::new(),
                     conf: Vec::new(),
                 })
             })
             .collect();
+        // Taken by whichever core gets to the row first; every row is decided once.
+        let decide_row = |row: &mut Row| {
+            if row.decided {
+                return;
+            }
+            let (disp, conf) = wta_row(row.s, w, &wta);
+            row.disp = disp;
+            row.conf = conf;
+            row.decided = true;
+            let n = done.fetch_add(1, Relaxed) + 1;
+            progress(n as f64 / h as f64);
+        };
+        let down_walking = AtomicBool::new(true);
+        let deferred = Mutex::new(Vec::new());
         let visit = |y: usize, bufs: &mut PassBuffers, crow: &mut Vec<u8>, down: bool| {
             let prev_y = if down { y.wrapping_sub(1) } else { y + 1 };
             let prev_img = if prev_y < h {
@@ -163,17 +186,25 @@ pub(crate) fn run(
             bufs.swap();
             row.visits += 1;
             if row.visits == 2 {
-                let (disp, conf) = wta_row(row.s, w, &wta);
-                row.disp = disp;
-                row.conf = conf;
-                let n = done.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1;
-                progress(n as f64 / h as f64);
+                if !down && down_walking.load(Relaxed) {
+                    deferred.lock().unwrap_or_else(|e| e.into_inner()).push(y);
+                } else {
+                    decide_row(row);
+                }
             }
+        };
+        // Rows whose winners the ↑ pass left for the ↓ pass's core (see `Row::decided`).
+        let drain = || loop {
+            let next = deferred.lock().unwrap_or_else(|e| e.into_inner()).pop();
+            let Some(y) = next else { break };
+            decide_row(&mut rows[y - y0].lock().unwrap_or_else(|e| e.into_inner()));
         };
         let down = || {
             for y in y0..y1 {
                 visit(y, &mut down_bufs, &mut down_crow, true);
             }
+            down_walking.store(false, Relaxed);
+            drain();
         };
         let up = || {
             let mut bufs = PassBuffers::new(w, np);
@@ -199,10 +230,13 @@ pub(crate) fn run(
             for y in (y0..y1).rev() {
                 visit(y, &mut bufs, &mut up_crow, false);
             }
+            drain();
         };
         rayon::join(down, up);
         for row in rows {
-            let row = row.into_inner().unwrap_or_else(|e| e.into_inner());
+            let mut row = row.into_inner().unwrap_or_else(|e| e.into_inner());
+            // Both drains empty the list, so this only guards the map's size.
+            decide_row(&mut row);
             data.extend_from_slice(&row.disp);
             confidence.extend_from_slice(&row.conf);
         }
