@@ -57,7 +57,7 @@ pub(crate) const MAX_CENSUS_STEP: usize = 4;
 /// it steadies the costs. A rendered 200 × 120 board before a wall, whose texture is
 /// 2 px wide, gave 60 of 420 occluded px a wrong value with step 2 (31 with step 1); a
 /// rectified 640 × 480 chessboard lost 6 of 54 corners to holes.
-const MIN_WIDE_CENSUS_PX: usize = 1_000_000;
+pub(crate) const MIN_WIDE_CENSUS_PX: usize = 1_000_000;
 
 /// The spacing of the census neighbours that suits a picture: 1 for pictures sharp at
 /// the pixel level, about `k` for pictures whose detail is `k` px wide (upscaled,

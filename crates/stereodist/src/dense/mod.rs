@@ -504,7 +504,11 @@ impl DisparityMap {
 /// The census step that [`DenseOptions::census_step`] 0 chooses for this (left)
 /// picture: for maps of parts of a picture, which should use the whole picture's.
 pub fn census_step(left: &GrayImage) -> usize {
-    cost::census_step(&cost::to_u8(left), left.width(), left.height())
+    let (w, h) = (left.width(), left.height());
+    if w * h < cost::MIN_WIDE_CENSUS_PX {
+        return 1;
+    }
+    cost::census_step(&cost::to_u8(left), w, h)
 }
 
 /// Dense left-referenced disparity of a rectified pair: [`DenseMatcher`] used once.
