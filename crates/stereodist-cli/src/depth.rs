@@ -46,11 +46,12 @@ pub struct DenseArgs {
 
 /// `auto` is 0, the library's "from the picture".
 fn parse_census_step(s: &str) -> Result<usize, String> {
+    let max = stereodist::dense::MAX_CENSUS_STEP;
     match s {
         "auto" => Ok(0),
         _ => match s.parse::<usize>() {
-            Ok(n @ 1..=4) => Ok(n),
-            _ => Err(format!("expected auto or 1 to 4 (px), found {s}")),
+            Ok(n) if (1..=max).contains(&n) => Ok(n),
+            _ => Err(format!("expected auto or 1 to {max} (px), found {s}")),
         },
     }
 }
@@ -222,7 +223,12 @@ pub fn run(a: DepthArgs) -> Result<()> {
     if let Some(s) = &solved {
         remarks.push(format!("solved: {}", s.summary()));
     }
-    let opts = a.options((range.min_px, range.max_px));
+    let mut opts = a.options((range.min_px, range.max_px));
+    // Chosen here rather than by the matcher, so that the summary can say which.
+    let auto_step = opts.census_step == 0;
+    if auto_step && opts.method == DenseMethod::Sgm && opts.cost == DenseCost::Census {
+        opts.census_step = stereodist::dense::census_step(pair.matching_pictures().0);
+    }
     opts.validate(w).with_context(|| {
         format!(
             "--min-disp {} --max-disp {} ({})",
@@ -277,6 +283,7 @@ pub fn run(a: DepthArgs) -> Result<()> {
         a.ply.as_deref(),
         [matching, writing],
         started,
+        auto_step,
     );
     let mut out = std::io::stdout().lock();
     out.write_all(s.as_bytes())?;
@@ -328,6 +335,7 @@ fn report(
     ply: Option<&Path>,
     [matching, writing]: [std::time::Duration; 2],
     started: Instant,
+    auto_step: bool,
 ) -> String {
     let (w, h) = (pair.left().width(), pair.left().height());
     let mut s = String::new();
@@ -343,12 +351,12 @@ fn report(
             DenseMethod::Sgm => format!(
                 " ({}{}, {} paths)",
                 opts.cost.name(),
-                match (opts.cost, opts.census_step) {
-                    (DenseCost::Census, 0) => format!(
-                        ", step {} px from the picture",
-                        stereodist::dense::census_step(pair.matching_pictures().0)
+                match opts.cost {
+                    DenseCost::Census => format!(
+                        ", step {} px{}",
+                        opts.census_step,
+                        if auto_step { " from the picture" } else { "" }
                     ),
-                    (DenseCost::Census, n) => format!(", step {n} px"),
                     _ => String::new(),
                 },
                 if opts.paths == Paths::Four { 4 } else { 8 }

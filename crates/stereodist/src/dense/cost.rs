@@ -50,14 +50,21 @@ pub(crate) fn census(img: &[u8], w: usize, h: usize) -> Vec<u64> {
 }
 
 /// Largest [`census_step`]: a 33 × 25 px reach, tried up to pictures upscaled 4×.
-pub(crate) const MAX_CENSUS_STEP: usize = 4;
+pub const MAX_CENSUS_STEP: usize = 4;
 
 /// Pictures smaller than this keep [`census_step`] 1 whatever their detail: there
 /// objects are few pixels across, and the wider reach fattens depth edges more than
 /// it steadies the costs. A rendered 200 × 120 board before a wall, whose texture is
 /// 2 px wide, gave 60 of 420 occluded px a wrong value with step 2 (31 with step 1); a
 /// rectified 640 × 480 chessboard lost 6 of 54 corners to holes.
-pub(crate) const MIN_WIDE_CENSUS_PX: usize = 1_000_000;
+const MIN_WIDE_CENSUS_PX: usize = 1_000_000;
+
+/// Pictures of this size get [`census_step`] 1 without being looked at: under
+/// [`MIN_WIDE_CENSUS_PX`], or too narrow or short for the widest comparison.
+pub(crate) fn always_step_1(w: usize, h: usize) -> bool {
+    let reach = 2 * MAX_CENSUS_STEP;
+    w * h < MIN_WIDE_CENSUS_PX || w <= 2 * reach || h <= 2 * reach
+}
 
 /// The spacing of the census neighbours that suits a picture: 1 for pictures sharp at
 /// the pixel level, about `k` for pictures whose detail is `k` px wide (upscaled,
@@ -77,8 +84,7 @@ pub(crate) const MIN_WIDE_CENSUS_PX: usize = 1_000_000;
 /// beyond (1.48–1.79 at `s = 1` on every picture of `../shared/data`, 1.85–1.95 on
 /// the upscaled ones). The step is the first `s` where it is at most 1.82.
 pub(crate) fn census_step(img: &[u8], w: usize, h: usize) -> usize {
-    let reach = 2 * MAX_CENSUS_STEP;
-    if w * h < MIN_WIDE_CENSUS_PX || w <= 2 * reach || h <= 2 * reach {
+    if always_step_1(w, h) {
         return 1;
     }
     let row = |y: usize| &img[y * w..(y + 1) * w];
@@ -99,11 +105,12 @@ pub(crate) fn census_step(img: &[u8], w: usize, h: usize) -> usize {
         let m = (along as f64 / ((w - s) * h) as f64 + across as f64 / (w * (h - s)) as f64) / 2.0;
         (m - 2.0 * sigma * sigma).max(1e-6)
     };
-    let d: Vec<f64> = (0..=reach)
-        .map(|s| if s == 0 { 0.0 } else { detail(s) })
-        .collect();
+    // Each spacing once, and only as far as the answer needs (a sharp picture stops
+    // at s = 1, which reads spacings 1 and 2).
+    let mut known = [None; 2 * MAX_CENSUS_STEP + 1];
+    let mut d = |s: usize| *known[s].get_or_insert_with(|| detail(s));
     (1..=MAX_CENSUS_STEP)
-        .find(|&s| (d[2 * s] / d[s]).sqrt() <= 1.82)
+        .find(|&s| (d(2 * s) / d(s)).sqrt() <= 1.82)
         .unwrap_or(MAX_CENSUS_STEP)
 }
 

@@ -40,6 +40,8 @@ mod post;
 mod sgm;
 mod simd;
 
+pub use cost::MAX_CENSUS_STEP;
+
 use crate::error::{Error, Result};
 use crate::image::GrayImage;
 use serde::Serialize;
@@ -505,7 +507,7 @@ impl DisparityMap {
 /// picture: for maps of parts of a picture, which should use the whole picture's.
 pub fn census_step(left: &GrayImage) -> usize {
     let (w, h) = (left.width(), left.height());
-    if w * h < cost::MIN_WIDE_CENSUS_PX {
+    if cost::always_step_1(w, h) {
         return 1;
     }
     cost::census_step(&cost::to_u8(left), w, h)
