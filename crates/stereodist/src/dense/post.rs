@@ -312,13 +312,9 @@ simd_fn! {
 /// Makes invalid every 4-connected region (neighbours within `range` px of each
 /// other) smaller than `min_size` pixels, as OpenCV's `filterSpeckles`.
 ///
-/// Union–find over runs rather than pixels: each row is cut into runs of valid
-/// pixels joined to their left neighbour (rows in parallel), a run joins the runs of
-/// the row above that it touches through one joined pixel (bands of rows in
-/// parallel, then their boundaries), and a region's size is the sum of its runs'
-/// lengths. A disparity map's regions are long runs, so this touches most pixels
-/// only in the row scan: the same regions as a flood fill, without its serial walk
-/// or a label per pixel.
+/// The regions are found as [`RunRegions`]: each row is cut into runs of valid
+/// pixels joined to their left neighbour, and a run joins the runs of the row above
+/// that it touches through one joined pixel.
 pub(crate) fn filter_speckles(map: &mut DisparityMap, min_size: usize, range: f32) {
     let (w, h) = (map.width, map.height);
     if w == 0 || h == 0 || w * h > u32::MAX as usize {
@@ -328,60 +324,31 @@ pub(crate) fn filter_speckles(map: &mut DisparityMap, min_size: usize, range: f3
     let row = |y: usize| &data[y * w..(y + 1) * w];
     let runs: Vec<Vec<(u32, u32)>> = (0..h)
         .into_par_iter()
-        .map(|y| row_runs(row(y), range))
+        .map_init(
+            || vec![0u8; w + 1],
+            |marks, y| {
+                speckle_marks(row(y), range, marks);
+                row_runs(marks)
+            },
+        )
         .collect();
-    // `first[y]`: the index of row y's first run among all runs.
-    let mut first = Vec::with_capacity(h + 1);
-    first.push(0usize);
-    for r in &runs {
-        first.push(first.last().unwrap() + r.len());
-    }
-    let n = first[h];
-    let mut parent: Vec<u32> = (0..n as u32).collect();
-    let mut size: Vec<u32> = runs.iter().flatten().map(|&(a, b)| b - a).collect();
-    let joins = |y: usize, parent: &mut [u32], size: &mut [u32], base: usize| {
+    let regions = RunRegions::new(&runs, |y, join| {
+        let (up, down) = (row(y - 1), row(y));
         join_rows(
-            (row(y - 1), &runs[y - 1], first[y - 1]),
-            (row(y), &runs[y], first[y]),
-            range,
-            &mut |i, j| union(parent, size, base, i, j),
+            &runs[y - 1],
+            &runs[y],
+            |x| (up[x] - down[x]).abs() <= range,
+            join,
         );
-    };
-    // Bands of rows in parallel, each on its own runs' slice of `parent` and `size`.
-    let band = h.div_ceil(rayon::current_num_threads()).max(32);
-    {
-        let mut jobs = Vec::new();
-        let (mut p, mut s) = (&mut parent[..], &mut size[..]);
-        for y0 in (0..h).step_by(band) {
-            let y1 = (y0 + band).min(h);
-            let (bp, rest_p) = p.split_at_mut(first[y1] - first[y0]);
-            let (bs, rest_s) = s.split_at_mut(first[y1] - first[y0]);
-            jobs.push((y0, y1, bp, bs));
-            (p, s) = (rest_p, rest_s);
-        }
-        jobs.into_par_iter().for_each(|(y0, y1, bp, bs)| {
-            for y in y0 + 1..y1 {
-                joins(y, bp, bs, first[y0]);
-            }
-        });
-    }
-    for y in (band..h).step_by(band) {
-        joins(y, &mut parent, &mut size, 0);
-    }
-    let (parent, size) = (&parent, &size);
-    let root = |mut i: usize| {
-        while parent[i] as usize != i {
-            i = parent[i] as usize;
-        }
-        i
-    };
+    });
+    let regions = &regions;
     map.data
         .par_chunks_mut(w)
         .zip(map.confidence.par_chunks_mut(w))
         .enumerate()
         .for_each(|(y, (d, c))| {
             for (k, &(a, b)) in runs[y].iter().enumerate() {
-                if (size[root(first[y] + k)] as usize) < min_size {
+                if (regions.size_of(regions.first[y] + k) as usize) < min_size {
                     let (a, b) = (a as usize, b as usize);
                     d[a..b].fill(f32::INFINITY);
                     c[a..b].fill(0.0);
@@ -390,49 +357,181 @@ pub(crate) fn filter_speckles(map: &mut DisparityMap, min_size: usize, range: f3
         });
 }
 
-/// The runs `[a, b)` of a row: maximal spans of valid pixels, each within `range` of
-/// its left neighbour.
-fn row_runs(d: &[f32], range: f32) -> Vec<(u32, u32)> {
+/// The runs `[a, b)` of a row from its marks (see [`speckle_marks`]): bit 0 of
+/// `marks[x]` where a run starts at `x`, bit 1 where one ends just before `x`
+/// (`marks.len()` is the row's length + 1). Most marks are 0, so they are read eight
+/// at a time and the branches are taken only at the runs' ends.
+fn row_runs(marks: &[u8]) -> Vec<(u32, u32)> {
     let mut runs = Vec::new();
-    let mut start = None;
-    for x in 0..d.len() {
-        let valid = d[x].is_finite();
-        match start {
-            Some(a) if !valid || (d[x] - d[x - 1]).abs() > range => {
-                runs.push((a, x as u32));
-                start = valid.then_some(x as u32);
-            }
-            None if valid => start = Some(x as u32),
-            _ => {}
+    let mut start = 0u32;
+    let mut visit = |x: usize, m: u8| {
+        if m & 2 != 0 {
+            runs.push((start, x as u32));
+        }
+        if m & 1 != 0 {
+            start = x as u32;
+        }
+    };
+    let words = marks.chunks_exact(8);
+    let tail = words.remainder();
+    for (k, word) in words.enumerate() {
+        let mut bits = u64::from_le_bytes(word.try_into().unwrap());
+        while bits != 0 {
+            let byte = bits.trailing_zeros() as usize / 8;
+            visit(k * 8 + byte, word[byte]);
+            bits &= !(0xff << (byte * 8));
         }
     }
-    if let Some(a) = start {
-        runs.push((a, d.len() as u32));
+    let base = marks.len() - tail.len();
+    for (j, &m) in tail.iter().enumerate() {
+        if m != 0 {
+            visit(base + j, m);
+        }
     }
     runs
 }
 
-/// Calls `join(i, j)` (global run indices) for each run `i` of the upper row and `j` of
-/// the lower row that touch through a pixel whose values differ by at most `range`:
-/// the two rows' runs are walked together in order of position.
+simd_fn! {
+    /// The marks of [`row_runs`] for a row of disparities: runs of valid (finite)
+    /// values, each within `range` of its left neighbour. `marks.len() = d.len() + 1`.
+    fn speckle_marks(d: &[f32], range: f32, marks: &mut [u8]) {
+        let n = d.len();
+        let marks = &mut marks[..n + 1];
+        if n == 0 {
+            marks[0] = 0;
+            return;
+        }
+        marks[0] = d.first().is_some_and(|v| v.is_finite()) as u8;
+        for ((m, &v), &u) in marks[1..n].iter_mut().zip(&d[1..]).zip(&d[..n - 1]) {
+            let (valid, before) = (v.is_finite(), u.is_finite());
+            let cont = valid & before & ((v - u).abs() <= range);
+            *m = (valid & !cont) as u8 | (((before & !cont) as u8) << 1);
+        }
+        marks[n] = (d.last().is_some_and(|v| v.is_finite()) as u8) << 1;
+    }
+}
+
+simd_fn! {
+    /// The marks of [`row_runs`] for a row of grey levels `g` whose plain pixels are
+    /// `p[x] ≠ 0`: runs of plain pixels, each within [`PLAIN_STEP`] of its left
+    /// neighbour. `marks.len() = g.len() + 1`.
+    fn plain_marks(g: &[u8], p: &[u8], marks: &mut [u8]) {
+        let n = g.len();
+        let (p, marks) = (&p[..n], &mut marks[..n + 1]);
+        if n == 0 {
+            marks[0] = 0;
+            return;
+        }
+        marks[0] = p.first().is_some_and(|&v| v != 0) as u8;
+        let pairs = g[1..].iter().zip(&g[..n - 1]).zip(p[1..].iter().zip(&p[..n - 1]));
+        for (m, ((&v, &u), (&pv, &pu))) in marks[1..n].iter_mut().zip(pairs) {
+            let (valid, before) = (pv != 0, pu != 0);
+            let cont = valid & before & (v.abs_diff(u) <= PLAIN_STEP);
+            *m = (valid & !cont) as u8 | (((before & !cont) as u8) << 1);
+        }
+        marks[n] = (p.last().is_some_and(|&v| v != 0) as u8) << 1;
+    }
+}
+
+/// Calls `join(i, j)` (run indices within the two rows) for each run `i` of the upper
+/// row and `j` of the lower row that touch through a column `x` where the two pixels
+/// are `close(x)`: the two rows' runs are walked together in order of position.
+#[inline(always)]
 fn join_rows(
-    (up, up_runs, up_first): (&[f32], &[(u32, u32)], usize),
-    (down, down_runs, down_first): (&[f32], &[(u32, u32)], usize),
-    range: f32,
-    join: &mut impl FnMut(usize, usize),
+    up_runs: &[(u32, u32)],
+    down_runs: &[(u32, u32)],
+    close: impl Fn(usize) -> bool,
+    join: &mut dyn FnMut(usize, usize),
 ) {
     let (mut i, mut j) = (0, 0);
     while i < up_runs.len() && j < down_runs.len() {
         let ((a0, a1), (b0, b1)) = (up_runs[i], down_runs[j]);
         let (lo, hi) = (a0.max(b0) as usize, a1.min(b1) as usize);
-        if (lo..hi).any(|x| (up[x] - down[x]).abs() <= range) {
-            join(up_first + i, down_first + j);
+        if (lo..hi).any(&close) {
+            join(i, j);
         }
         if a1 <= b1 {
             i += 1;
         } else {
             j += 1;
         }
+    }
+}
+
+/// The 4-connected regions of a picture's runs (see [`row_runs`]), by union–find
+/// over runs rather than pixels: a run joins the runs of the row above that it
+/// touches, bands of rows in parallel, then their boundaries, and a region's size is
+/// the sum of its runs' lengths. A map's or a picture's regions are long runs, so
+/// this touches most pixels only in the row scan: the same regions as a flood fill,
+/// without its serial walk or a label per pixel.
+struct RunRegions {
+    /// `first[y]`: the index of row `y`'s first run among all runs.
+    first: Vec<usize>,
+    parent: Vec<u32>,
+    size: Vec<u32>,
+}
+
+impl RunRegions {
+    /// `touch(y, join)` calls `join(i, j)` for the runs `i` of row `y − 1` and `j` of
+    /// row `y` (indices within their rows) that belong together.
+    fn new(
+        runs: &[Vec<(u32, u32)>],
+        touch: impl Fn(usize, &mut dyn FnMut(usize, usize)) + Sync,
+    ) -> Self {
+        let h = runs.len();
+        let mut first = Vec::with_capacity(h + 1);
+        first.push(0usize);
+        for r in runs {
+            first.push(first.last().unwrap() + r.len());
+        }
+        let n = first[h];
+        let mut parent: Vec<u32> = (0..n as u32).collect();
+        let mut size: Vec<u32> = runs.iter().flatten().map(|&(a, b)| b - a).collect();
+        let starts = &first;
+        let joins = |y: usize, parent: &mut [u32], size: &mut [u32], base: usize| {
+            touch(y, &mut |i, j| {
+                union(parent, size, base, starts[y - 1] + i, starts[y] + j)
+            });
+        };
+        // Bands of rows in parallel, each on its own runs' slice of `parent` and `size`.
+        let band = h.div_ceil(rayon::current_num_threads()).max(32);
+        {
+            let mut jobs = Vec::new();
+            let (mut p, mut s) = (&mut parent[..], &mut size[..]);
+            for y0 in (0..h).step_by(band) {
+                let y1 = (y0 + band).min(h);
+                let (bp, rest_p) = p.split_at_mut(first[y1] - first[y0]);
+                let (bs, rest_s) = s.split_at_mut(first[y1] - first[y0]);
+                jobs.push((y0, y1, bp, bs));
+                (p, s) = (rest_p, rest_s);
+            }
+            jobs.into_par_iter().for_each(|(y0, y1, bp, bs)| {
+                for y in y0 + 1..y1 {
+                    joins(y, bp, bs, first[y0]);
+                }
+            });
+        }
+        for y in (band..h).step_by(band) {
+            joins(y, &mut parent, &mut size, 0);
+        }
+        RunRegions {
+            first,
+            parent,
+            size,
+        }
+    }
+
+    /// The root run of run `i`'s region.
+    fn root(&self, mut i: usize) -> usize {
+        while self.parent[i] as usize != i {
+            i = self.parent[i] as usize;
+        }
+        i
+    }
+
+    /// The pixels of run `i`'s region.
+    fn size_of(&self, i: usize) -> u32 {
+        self.size[self.root(i)]
     }
 }
 
@@ -530,65 +629,73 @@ pub(crate) struct Surface {
     rim: Vec<u32>,
 }
 
-/// The regions [`fill_surfaces`] may fill in a `w × h` picture.
+/// The regions [`fill_surfaces`] may fill in a `w × h` picture: the regions of runs
+/// of plain pixels (see [`RunRegions`]), their pixels and rim gathered only for the
+/// regions that qualify.
 pub(crate) fn plain_surfaces(img: &[u8], w: usize, h: usize) -> Vec<Surface> {
-    const NOT_PLAIN: u8 = 0;
-    const REACHED: u8 = 2;
-    if img.len() != w * h || w < 3 || h < 3 {
+    if img.len() != w * h || w < 3 || h < 3 || w * h > u32::MAX as usize {
         return Vec::new();
     }
-    let mut state = plain_pixels(img, w, h);
-    let mut surfaces = Vec::new();
-    let mut region: Vec<u32> = Vec::new();
-    let mut rim: Vec<u32> = Vec::new();
-    // Coordinates travel with the pixels: a division per pixel would cost more than
-    // the rest of the walk.
-    let mut stack: Vec<(u32, u32)> = Vec::new();
-    for y0 in 1..h - 1 {
-        for x0 in 1..w - 1 {
-            let start = y0 * w + x0;
-            if state[start] != 1 {
+    let plain = plain_pixels(img, w, h);
+    let at = |y: usize| (&img[y * w..(y + 1) * w], &plain[y * w..(y + 1) * w]);
+    let step = |a: u8, b: u8| a.abs_diff(b) <= PLAIN_STEP;
+    let runs: Vec<Vec<(u32, u32)>> = (0..h)
+        .into_par_iter()
+        .map_init(
+            || vec![0u8; w + 1],
+            |marks, y| {
+                let (g, p) = at(y);
+                plain_marks(g, p, marks);
+                row_runs(marks)
+            },
+        )
+        .collect();
+    let regions = RunRegions::new(&runs, |y, join| {
+        let (up, down) = (at(y - 1).0, at(y).0);
+        join_rows(&runs[y - 1], &runs[y], |x| step(up[x], down[x]), join);
+    });
+    // A region touching the picture's outer two pixels is open: its outline may lie
+    // outside the picture.
+    let mut open = vec![false; regions.parent.len()];
+    for (y, row) in runs.iter().enumerate() {
+        for (k, &(a, b)) in row.iter().enumerate() {
+            if y <= 1 || y + 2 >= h || a <= 1 || b as usize + 1 >= w {
+                open[regions.root(regions.first[y] + k)] = true;
+            }
+        }
+    }
+    // Surface index of each qualifying root, in raster order of their first runs.
+    let mut index = vec![u32::MAX; regions.parent.len()];
+    let mut surfaces: Vec<Surface> = Vec::new();
+    for (y, row) in runs.iter().enumerate() {
+        for (k, &(a, b)) in row.iter().enumerate() {
+            let r = regions.root(regions.first[y] + k);
+            if open[r] || (regions.size[r] as usize) < PLAIN_MIN_PX {
                 continue;
             }
-            region.clear();
-            rim.clear();
-            let mut open = false;
-            state[start] = REACHED;
-            stack.push((x0 as u32, y0 as u32));
-            while let Some((x, y)) = stack.pop() {
-                let (x, y) = (x as usize, y as usize);
+            if index[r] == u32::MAX {
+                index[r] = surfaces.len() as u32;
+                surfaces.push(Surface {
+                    px: Vec::with_capacity(regions.size[r] as usize),
+                    rim: Vec::new(),
+                });
+            }
+            let s = &mut surfaces[index[r] as usize];
+            for x in a as usize..b as usize {
                 let i = y * w + x;
-                region.push(i as u32);
-                if x <= 1 || y <= 1 || x + 2 >= w || y + 2 >= h {
-                    open = true;
-                }
-                let v = img[i];
+                s.px.push(i as u32);
                 // Plain pixels are never on the border: all four neighbours exist.
-                for (j, xj, yj) in [
-                    (i - 1, x - 1, y),
-                    (i + 1, x + 1, y),
-                    (i - w, x, y - 1),
-                    (i + w, x, y + 1),
-                ] {
-                    match state[j] {
-                        NOT_PLAIN => rim.push(j as u32),
-                        1 if img[j].abs_diff(v) <= PLAIN_STEP => {
-                            state[j] = REACHED;
-                            stack.push((xj as u32, yj as u32));
-                        }
-                        _ => {}
+                for j in [i - 1, i + 1, i - w, i + w] {
+                    if plain[j] == 0 {
+                        s.rim.push(j as u32);
                     }
                 }
             }
-            if open || region.len() < PLAIN_MIN_PX || rim.len() < 12 {
-                continue;
-            }
-            rim.sort_unstable();
-            surfaces.push(Surface {
-                px: region.clone(),
-                rim: rim.clone(),
-            });
         }
+    }
+    surfaces.retain(|s| s.rim.len() >= 12);
+    for s in &mut surfaces {
+        s.rim.sort_unstable();
     }
     surfaces
 }
@@ -797,6 +904,87 @@ mod tests {
                     .collect();
                 v.sort_by(f32::total_cmp);
                 assert_eq!(map.get(x, y), v[4], "({x}, {y})");
+            }
+        }
+    }
+
+    /// Plain surfaces by a flood fill from each plain pixel, for comparison: each
+    /// region's sorted pixels and its rim, in raster order of their first pixels.
+    fn surfaces_by_flood(img: &[u8], w: usize, h: usize) -> Vec<(Vec<u32>, Vec<u32>)> {
+        let plain = plain_pixels(img, w, h);
+        let mut seen = vec![false; w * h];
+        let mut out = Vec::new();
+        for start in 0..w * h {
+            if plain[start] == 0 || seen[start] {
+                continue;
+            }
+            seen[start] = true;
+            let (mut px, mut rim, mut stack) = (Vec::new(), Vec::new(), vec![start]);
+            while let Some(i) = stack.pop() {
+                px.push(i as u32);
+                for j in [i - 1, i + 1, i - w, i + w] {
+                    if plain[j] == 0 {
+                        rim.push(j as u32);
+                    } else if !seen[j] && img[j].abs_diff(img[i]) <= PLAIN_STEP {
+                        seen[j] = true;
+                        stack.push(j);
+                    }
+                }
+            }
+            let open = px.iter().any(|&i| {
+                let (x, y) = (i as usize % w, i as usize / w);
+                x <= 1 || y <= 1 || x + 2 >= w || y + 2 >= h
+            });
+            if !open && px.len() >= PLAIN_MIN_PX && rim.len() >= 12 {
+                px.sort_unstable();
+                rim.sort_unstable();
+                out.push((px, rim));
+            }
+        }
+        out
+    }
+
+    #[test]
+    fn plain_surfaces_match_a_flood_fill() {
+        // Flat patches of many sizes and grey levels, some touching the border, some
+        // split by a gentle ramp into steps, on noise that is not plain; tall enough
+        // for several bands of rows.
+        for (w, h, seed) in [(90, 140, 3u32), (61, 77, 8), (200, 64, 21)] {
+            let mut s = seed;
+            let mut rnd = || {
+                s = s.wrapping_mul(1103515245).wrapping_add(12345);
+                s >> 16
+            };
+            let img: Vec<u8> = (0..w * h)
+                .map(|i| {
+                    let (x, y) = (i % w, i / w);
+                    let (cx, cy) = (x / 23, y / 17);
+                    if (cx + 2 * cy) % 3 == 0 {
+                        (rnd() % 200) as u8
+                    } else {
+                        // plain cells, some with a ramp of 1 level per 3 px
+                        let base = ((cx * 37 + cy * 53) % 180) as u8 + 20;
+                        base + if cx % 2 == 0 {
+                            (x % 23 / 3) as u8 * 2
+                        } else {
+                            0
+                        } + (rnd() % 2) as u8
+                    }
+                })
+                .collect();
+            let want = surfaces_by_flood(&img, w, h);
+            assert!(want.len() >= 2, "{w}x{h}: only {} surfaces", want.len());
+            let got: Vec<(Vec<u32>, Vec<u32>)> = plain_surfaces(&img, w, h)
+                .into_iter()
+                .map(|s| {
+                    let mut px = s.px;
+                    px.sort_unstable();
+                    (px, s.rim)
+                })
+                .collect();
+            assert_eq!(got.len(), want.len(), "{w}x{h}");
+            for (k, (g, e)) in got.iter().zip(&want).enumerate() {
+                assert_eq!(g, e, "{w}x{h} surface {k}");
             }
         }
     }
