@@ -303,9 +303,12 @@ impl DenseOptions {
                 0
             };
         let per_pass = match self.method {
-            // Two passes' path rows (6 each), cost rows and a scratch row of sums.
+            // A pass's path rows (3, with room to drift), its cost rows and the
+            // census rows of its strip's warm-up.
             DenseMethod::Sgm => {
-                6 * (w + 2) * (np + 2) + 2 * w * np + row + sgm::WARMUP_ROWS as u64 * w * costs_px
+                3 * (w + 2 + 2 * sgm::DRIFT_SLOTS as u64) * (np + 2)
+                    + 2 * w * np
+                    + sgm::WARMUP_ROWS as u64 * w * costs_px
             }
             DenseMethod::Bm => {
                 // Per band: the column sums, two cost rows and the row's scratch.

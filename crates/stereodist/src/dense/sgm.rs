@@ -124,7 +124,6 @@ pub(crate) fn run(
     let mut down_bufs = PassBuffers::new(w, np);
     let mut down_crow = first.as_ref().unwrap().new_row(SENTINEL);
     let mut up_crow = down_crow.clone();
-    let mut scratch = vec![0u16; if strip_rows < h { w * np16 } else { 0 }];
     let done = AtomicUsize::new(0);
     let row_img = |y: usize| &img[y * w..(y + 1) * w];
     for y0 in (0..h).step_by(strip_rows) {
@@ -180,10 +179,11 @@ pub(crate) fn run(
                 eight,
                 !down,
                 row.visits == 0,
+                false,
                 costs.nd,
                 np16,
             );
-            bufs.swap();
+            bufs.advance(w, !down);
             row.visits += 1;
             if row.visits == 2 {
                 if !down && down_walking.load(Relaxed) {
@@ -208,12 +208,12 @@ pub(crate) fn run(
         };
         let up = || {
             let mut bufs = PassBuffers::new(w, np);
-            // Warm-up below the strip: path costs only, into a scratch row.
+            // Warm-up below the strip: the paths that enter it, nothing stored.
             for y in (y1..(y1 + WARMUP_ROWS).min(h)).rev() {
                 costs.row(y, &mut up_crow);
                 aggregate_row(
                     &up_crow,
-                    &mut scratch,
+                    &mut [],
                     row_img(y),
                     row_img((y + 1).min(h - 1)),
                     &mut bufs,
@@ -222,10 +222,11 @@ pub(crate) fn run(
                     eight,
                     true,
                     true,
+                    true,
                     costs.nd,
                     np16,
                 );
-                bufs.swap();
+                bufs.advance(w, true);
             }
             for y in (y0..y1).rev() {
                 visit(y, &mut bufs, &mut up_crow, false);
@@ -262,14 +263,27 @@ fn p2_table(opts: &DenseOptions) -> [u8; 256] {
     t
 }
 
-/// One pass's path costs (bytes) of the previous row (three directions: predecessor
-/// at `x − 1`, `x`, `x + 1` in the row before) and of the current one, each padded by
-/// one pixel at both ends (always zero, so paths start with `L = C`) and each pixel's
-/// `np` values by one sentinel at both ends.
+/// Slots of spare room on each side of a pass's path rows, for their drift (see
+/// [`PassBuffers`]); a row is moved back to the middle when it reaches the edge.
+pub(crate) const DRIFT_SLOTS: usize = 48;
+
+/// One pass's path costs (bytes) of the three directions that come from the row
+/// before (predecessor at `x − 1`, `x`, `x + 1` there), one row each, in slots of
+/// `np + 2` bytes: each pixel's `np` values between two sentinels, with a slot of
+/// zeros (so that paths start with `L = C`) for pixel −1 of the first direction and
+/// pixel `w` of the third, the only ones read beyond the row.
+///
+/// Each row is overwritten in place as the next one is made: a pixel's new values go
+/// into the slot of the previous row that the walk no longer needs, the one just
+/// behind the slot it read (one slot to the left on a left-to-right walk), so a row
+/// starts up to two slots further along than the one before. One row per direction
+/// instead of a previous and a current one halves the pass's working set, which
+/// decides whether it stays in the cache on wide pictures with many disparities.
 struct PassBuffers {
     np: usize,
-    prev: [Vec<u8>; 3],
-    cur: [Vec<u8>; 3],
+    paths: [Vec<u8>; 3],
+    /// The slot of pixel −1 of each direction's row.
+    base: [usize; 3],
     prev_min: [Vec<u8>; 3],
     cur_min: [Vec<u8>; 3],
     /// The horizontal path at the previous pixel of the row, `np` values.
@@ -279,7 +293,7 @@ struct PassBuffers {
 impl PassBuffers {
     fn new(w: usize, np: usize) -> Self {
         let stride = np + 2;
-        let mut row = vec![0u8; (w + 2) * stride];
+        let mut row = vec![0u8; (w + 2 + 2 * DRIFT_SLOTS) * stride];
         for px in row.chunks_exact_mut(stride) {
             px[0] = SENTINEL;
             px[stride - 1] = SENTINEL;
@@ -287,17 +301,50 @@ impl PassBuffers {
         let mins = vec![0u8; w + 2];
         PassBuffers {
             np,
-            prev: [row.clone(), row.clone(), row.clone()],
-            cur: [row.clone(), row.clone(), row],
+            paths: [row.clone(), row.clone(), row],
+            base: [DRIFT_SLOTS; 3],
             prev_min: [mins.clone(), mins.clone(), mins.clone()],
             cur_min: [mins.clone(), mins.clone(), mins],
             h: vec![0u8; np],
         }
     }
 
-    fn swap(&mut self) {
-        std::mem::swap(&mut self.prev, &mut self.cur);
+    /// After a row of `w` pixels walked in the direction given by `reverse`: where
+    /// the new rows start, their padding slots cleared, moved back to the middle when
+    /// the next row could run off the buffer.
+    fn advance(&mut self, w: usize, reverse: bool) {
         std::mem::swap(&mut self.prev_min, &mut self.cur_min);
+        let stride = self.np + 2;
+        for n in 0..3 {
+            let b = &mut self.base[n];
+            // The write slot is one behind the read slot `b + x + n`.
+            *b = if reverse { *b + n } else { *b + n - 2 };
+            let row = &mut self.paths[n];
+            if *b < 2 || *b + w + 4 > row.len() / stride {
+                row.copy_within(*b * stride..(*b + w + 2) * stride, DRIFT_SLOTS * stride);
+                *b = DRIFT_SLOTS;
+            }
+            let pad = match n {
+                0 => Some(*b),
+                2 => Some(*b + w + 1),
+                _ => None,
+            };
+            if let Some(p) = pad {
+                row[p * stride + 1..(p + 1) * stride - 1].fill(0);
+            }
+        }
+    }
+}
+
+/// The slot `read` of `row` and, mutably, the slot `write` beside it.
+#[inline(always)]
+fn slots(row: &mut [u8], read: usize, write: usize, stride: usize) -> (&[u8], &mut [u8]) {
+    if write < read {
+        let (lo, hi) = row.split_at_mut(read * stride);
+        (&hi[..stride], &mut lo[write * stride..(write + 1) * stride])
+    } else {
+        let (lo, hi) = row.split_at_mut(write * stride);
+        (&lo[read * stride..(read + 1) * stride], &mut hi[..stride])
     }
 }
 
@@ -307,9 +354,11 @@ impl PassBuffers {
 /// all added into `acc` (stride `np16`, which may end half-way through the last byte
 /// chunk); returns each `min_d cur_n` and the horizontal one. `prev_n`, `cur_n` are
 /// padded by one sentinel on each side; `c.len()` is a whole number of byte chunks.
+/// `WARM`: only the `N` paths, for the warm-up below a strip, which needs nothing
+/// else (`acc` and `h` are left alone, `first` must be true).
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
-fn pixel<L: Lanes, const N: usize>(
+fn pixel<L: Lanes, const N: usize, const WARM: bool>(
     c: &[u8],
     acc: &mut [u16],
     h: (&mut [u8], u8, u8),
@@ -375,7 +424,9 @@ fn pixel<L: Lanes, const N: usize>(
             .min(h_same.shift_down(h_after).adds(p1))
             .min(h_lim);
         let lh = cv.adds(v.sub(h_pm));
-        lh.store(h, o);
+        if !WARM {
+            lh.store(h, o);
+        }
         h_before = h_same;
         h_same = h_after;
         m[3] = m[3].min(lh);
@@ -405,9 +456,11 @@ fn pixel<L: Lanes, const N: usize>(
             a_lo = a_lo.add(lo);
             a_hi = a_hi.add(hi);
         }
-        a_lo.store(acc, o);
-        if has_hi {
-            a_hi.store(acc, o + LANES);
+        if !WARM {
+            a_lo.store(acc, o);
+            if has_hi {
+                a_hi.store(acc, o + LANES);
+            }
         }
     }
     let mut r = [0u8; N];
@@ -415,6 +468,18 @@ fn pixel<L: Lanes, const N: usize>(
         r[n] = m[n].hmin();
     }
     (r, m[3].hmin())
+}
+
+/// [`pixel`] with `WARM` chosen at run time: one direct call in each branch, so
+/// that both are inlined.
+macro_rules! pixel_either {
+    ($warm:expr, $l:ty, $n:literal; $($a:expr),* $(,)?) => {
+        if $warm {
+            pixel::<$l, $n, true>($($a),*)
+        } else {
+            pixel::<$l, $n, false>($($a),*)
+        }
+    };
 }
 
 /// The `N` output rows as three, the missing ones empty (never touched when `N < 3`).
@@ -450,7 +515,9 @@ fn lane_step<B: Bytes<W>, W>(
 
 lanes_fn! {
     /// Aggregates one row of one pass into `s`. `reverse`: the pass walks right to
-    /// left (and, by the caller, bottom to top).
+    /// left (and, by the caller, bottom to top). `warm`: only the paths that continue
+    /// into the next row, for the warm-up below a strip; `s` is not touched (and may
+    /// be empty) and the costs come from `crow`.
     fn aggregate_row<L>(
         crow: &[u8],
         s: &mut [u16],
@@ -462,28 +529,33 @@ lanes_fn! {
         eight: bool,
         reverse: bool,
         first: bool,
+        warm: bool,
         nd: usize,
         np16: usize,
     ) {
         let w = img.len();
         let np = bufs.np;
         let stride = np + 2;
-        let PassBuffers { prev, cur, prev_min, cur_min, h, .. } = bufs;
-        let [prev0, prev1, prev2] = &*prev;
-        let [cur0, cur1, cur2] = cur;
+        let PassBuffers { paths, base, prev_min, cur_min, h, .. } = bufs;
+        let [row0, row1, row2] = paths;
+        let base = *base;
+        // The slot of the previous row a pixel's direction `n` reads, and the one it
+        // writes (see `PassBuffers`).
+        let read = |n: usize, x: usize| base[n] + x + n;
+        let write = |n: usize, x: usize| if reverse { read(n, x) + 1 } else { read(n, x) - 1 };
         // The horizontal path restarts at each row's first pixel.
         h.fill(0);
         let mut h_min = 0u8;
         let mut last_i = 0u8;
         for i in 0..w {
             let x = if reverse { w - 1 - i } else { i };
-            if i + PREFETCH_PX < w {
+            if i + PREFETCH_PX < w && !warm {
                 let xa = if reverse { x - PREFETCH_PX } else { x + PREFETCH_PX };
                 prefetch(&s[xa * np16..(xa + 1) * np16]);
             }
             // Unused on the second visit, which reads the costs back from `s`.
             let c = &crow[x * np..(x + 1) * np];
-            let acc = &mut s[x * np16..(x + 1) * np16];
+            let acc = if warm { &mut [][..] } else { &mut s[x * np16..(x + 1) * np16] };
             let ix = img[x];
             let p2h = if i == 0 { p2_lut[0] } else { p2_lut[ix.abs_diff(last_i) as usize] };
             last_i = ix;
@@ -493,22 +565,20 @@ lanes_fn! {
                 let pi = if (1..=w).contains(&px) { prev_img[px - 1] } else { ix };
                 p2_lut[ix.abs_diff(pi) as usize]
             };
-            let cx = (x + 1) * stride..(x + 2) * stride;
             if eight {
-                let (m, hm) = pixel::<L, 3>(
+                let (prev0, cur0) = slots(row0, read(0, x), write(0, x), stride);
+                let (prev1, cur1) = slots(row1, read(1, x), write(1, x), stride);
+                let (prev2, cur2) = slots(row2, read(2, x), write(2, x), stride);
+                let (m, hm) = pixel_either!(warm, L, 3;
                     c,
                     acc,
                     (&mut h[..], h_min, p2h),
-                    [
-                        &prev0[x * stride..(x + 1) * stride],
-                        &prev1[(x + 1) * stride..(x + 2) * stride],
-                        &prev2[(x + 2) * stride..(x + 3) * stride],
-                    ],
+                    [prev0, prev1, prev2],
                     [prev_min[0][x], prev_min[1][x + 1], prev_min[2][x + 2]],
                     [p2v(0), p2v(1), p2v(2)],
                     p1,
-                    [&mut cur0[cx.clone()], &mut cur1[cx.clone()], &mut cur2[cx]],
-                    first,
+                    [cur0, cur1, cur2],
+                    first | warm,
                     nd,
                 );
                 h_min = hm;
@@ -516,16 +586,17 @@ lanes_fn! {
                 cur_min[1][x + 1] = m[1];
                 cur_min[2][x + 1] = m[2];
             } else {
-                let (m, hm) = pixel::<L, 1>(
+                let (prev1, cur1) = slots(row1, read(1, x), write(1, x), stride);
+                let (m, hm) = pixel_either!(warm, L, 1;
                     c,
                     acc,
                     (&mut h[..], h_min, p2h),
-                    [&prev1[(x + 1) * stride..(x + 2) * stride]],
+                    [prev1],
                     [prev_min[1][x + 1]],
                     [p2v(1)],
                     p1,
-                    [&mut cur1[cx]],
-                    first,
+                    [cur1],
+                    first | warm,
                     nd,
                 );
                 h_min = hm;
