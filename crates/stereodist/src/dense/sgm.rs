@@ -57,6 +57,15 @@ struct Row<'a> {
 /// same map; 2 to 6 pixels ahead measured the same.
 const PREFETCH_PX: usize = 4;
 
+/// A pass's working set (its path rows, its cost row and the row of the volume it
+/// walks), in bytes, above which the path and cost rows are prefetched as well. Two
+/// passes of more than this do not stay in a 32 MiB L3 beside the volume, and then
+/// the walks wait on memory: at 4224×2833 / 400 disparities (10 MiB a pass, 2
+/// threads) matching took 5.6 s without these prefetches and 4.4 s with them. While
+/// the rows stay in the cache the extra instructions only cost: 2964×1988 / 288
+/// (5 MiB a pass) took 1.43 s without and 1.52 s with them, cones 14.6 and 16.4 ms.
+const PREFETCH_PATHS_ABOVE: usize = 8 << 20;
+
 /// Rows of upward-pass warm-up below a strip (see [`run`]): the ↑, ↖, ↗ paths that
 /// enter a strip from below start this far under it, from zero. Influence along a
 /// path decays by about `P1`…`P2` per pixel of texture, so a few dozen rows leave the
@@ -122,6 +131,8 @@ pub(crate) fn run(
     let mut confidence = Vec::with_capacity(w * h);
     let np = first.as_ref().map_or(0, |c| c.np);
     let mut down_bufs = PassBuffers::new(w, np);
+    let pass_bytes = 3 * (w + 2) * (np + 2) + w * np + w * np16 * 2;
+    let prefetch_paths = pass_bytes > PREFETCH_PATHS_ABOVE;
     let mut down_crow = first.as_ref().unwrap().new_row(SENTINEL);
     let mut up_crow = down_crow.clone();
     let done = AtomicUsize::new(0);
@@ -180,6 +191,7 @@ pub(crate) fn run(
                 !down,
                 row.visits == 0,
                 false,
+                prefetch_paths,
                 costs.nd,
                 np16,
             );
@@ -223,6 +235,7 @@ pub(crate) fn run(
                     true,
                     true,
                     true,
+                    prefetch_paths,
                     costs.nd,
                     np16,
                 );
@@ -517,7 +530,8 @@ lanes_fn! {
     /// Aggregates one row of one pass into `s`. `reverse`: the pass walks right to
     /// left (and, by the caller, bottom to top). `warm`: only the paths that continue
     /// into the next row, for the warm-up below a strip; `s` is not touched (and may
-    /// be empty) and the costs come from `crow`.
+    /// be empty) and the costs come from `crow`. `prefetch_paths`: prefetch the path
+    /// and cost rows too (see [`PREFETCH_PATHS_ABOVE`]).
     fn aggregate_row<L>(
         crow: &[u8],
         s: &mut [u16],
@@ -530,6 +544,7 @@ lanes_fn! {
         reverse: bool,
         first: bool,
         warm: bool,
+        prefetch_paths: bool,
         nd: usize,
         np16: usize,
     ) {
@@ -549,9 +564,19 @@ lanes_fn! {
         let mut last_i = 0u8;
         for i in 0..w {
             let x = if reverse { w - 1 - i } else { i };
-            if i + PREFETCH_PX < w && !warm {
+            if i + PREFETCH_PX < w {
                 let xa = if reverse { x - PREFETCH_PX } else { x + PREFETCH_PX };
-                prefetch(&s[xa * np16..(xa + 1) * np16]);
+                if !warm {
+                    prefetch(&s[xa * np16..(xa + 1) * np16]);
+                }
+                if prefetch_paths {
+                    prefetch(&crow[xa * np..(xa + 1) * np]);
+                    let dirs: &[usize] = if eight { &[0, 1, 2] } else { &[1] };
+                    for &n in dirs {
+                        let r = read(n, xa) * stride;
+                        prefetch(&[&*row0, &*row1, &*row2][n][r..r + stride]);
+                    }
+                }
             }
             // Unused on the second visit, which reads the costs back from `s`.
             let c = &crow[x * np..(x + 1) * np];
