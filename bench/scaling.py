@@ -5,7 +5,7 @@
 
 Upscales Middlebury 2014 Motorcycle (as bench/large_pair.py, disparity range scaled
 with it, so each size is the same scene seen by a camera of more pixels), runs
-`stereodist eval --method sgm --runs 1` at each size with 1 and 2 threads under
+`stereodist eval --method sgm` (median of 1 to 9 runs, more for the small sizes) at each size with 1 and 2 threads under
 /usr/bin/time, and writes OUT.md (a table) and OUT.png (time and peak RSS against
 megapixels). Times are of the matching alone (eval's median), RSS of the whole
 process (pictures and truth included). With `--rounds R` each size runs 1 and 2
@@ -37,10 +37,14 @@ def main():
             nd = -(-math.ceil(70 * scale) // 16) * 16
             row = {"scale": scale, "width": w, "height": h, "mp": w * h / 1e6, "ndisp": nd}
             runs = {1: [], 2: []}
+            # Small sizes take the median of several runs per call: one run of 50 ms
+            # moves by more than the speed-up being measured.
+            per_call = max(1, min(9, round(6 / row["mp"])))
+            row["runs_per_call"] = per_call
             for _ in range(a.rounds):
                 for t in (1, 2):
                     txt, rss, _ = timed([a.bin, "eval", case, "--method", "sgm", "--ndisp", str(nd),
-                                         "--runs", "1", "--threads", str(t)])
+                                         "--runs", str(per_call), "--threads", str(t)])
                     m = metrics(txt)
                     runs[t].append(m["sgm.time_ms_median"])
                     row[f"rss_mb_{t}"] = max(rss, row.get(f"rss_mb_{t}", 0))
@@ -48,7 +52,9 @@ def main():
             for t in (1, 2):
                 row[f"ms_{t}"] = statistics.median(runs[t])
                 row[f"runs_ms_{t}"] = runs[t]
-            row["speedup"] = row["ms_1"] / row["ms_2"]
+            # Each round's 1- and 2-thread runs are back to back: the median of the
+            # rounds' ratios is steadier than the ratio of the medians.
+            row["speedup"] = statistics.median(a1 / a2 for a1, a2 in zip(runs[1], runs[2]))
             rows.append(row)
             print(f"{w}x{h} {row['mp']:.1f} MP, {nd} disp: 1 thread {row['ms_1']:.0f} ms, "
                   f"2 threads {row['ms_2']:.0f} ms (×{row['speedup']:.2f}), peak RSS {row['rss_mb_2']:.0f} MB",
@@ -65,7 +71,9 @@ def main():
             f.write(f"| {r['width']}×{r['height']} | {r['mp']:.1f} | {r['ndisp']} | {r['ms_1'] / 1000:.2f} | "
                     f"{r['ms_2'] / 1000:.2f} | {r['speedup']:.2f} | {r['rss_mb_2']:.0f} | "
                     f"{r['ms_2'] * 1e6 / (r['width'] * r['height'] * r['ndisp']):.2f} |\n")
-        f.write(f"\nMedians of {a.rounds} alternating run(s) per size and thread count. "
+        f.write(f"\nMedians of {a.rounds} rounds, each running 1 then 2 threads (at each size eval's median of "
+                f"{', '.join(str(r['runs_per_call']) for r in rows)} runs per call, smallest size first); "
+                f"the speed-up is the median of the rounds' ratios. "
                 f"Load average (1, 5, 15 min) at start {' '.join(load0)}, at end {' '.join(load1)} "
                 f"(2 cores, shared).\n")
     try:
