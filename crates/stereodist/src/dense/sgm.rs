@@ -349,15 +349,15 @@ impl PassBuffers {
     }
 }
 
-/// The slot `read` of `row` and, mutably, the slot `write` beside it.
+/// The two slots of `row` from slot `lo` on, as (the one a pixel reads, the one it
+/// writes): on a left-to-right walk the written slot is the lower one.
 #[inline(always)]
-fn slots(row: &mut [u8], read: usize, write: usize, stride: usize) -> (&[u8], &mut [u8]) {
-    if write < read {
-        let (lo, hi) = row.split_at_mut(read * stride);
-        (&hi[..stride], &mut lo[write * stride..(write + 1) * stride])
+fn slots<const REV: bool>(row: &mut [u8], lo: usize, stride: usize) -> (&[u8], &mut [u8]) {
+    let (a, b) = row[lo * stride..(lo + 2) * stride].split_at_mut(stride);
+    if REV {
+        (a, b)
     } else {
-        let (lo, hi) = row.split_at_mut(write * stride);
-        (&lo[read * stride..(read + 1) * stride], &mut hi[..stride])
+        (b, a)
     }
 }
 
@@ -526,6 +526,131 @@ fn lane_step<B: Bytes<W>, W>(
     l
 }
 
+/// [`aggregate_row`]'s walk, compiled once for each direction (`REV`: right to
+/// left) so that nothing in the pixel loop tests it.
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn walk_row<L: Lanes, const REV: bool>(
+    crow: &[u8],
+    s: &mut [u16],
+    img: &[u8],
+    prev_img: &[u8],
+    bufs: &mut PassBuffers,
+    p2_lut: &[u8; 256],
+    p1: u8,
+    eight: bool,
+    first: bool,
+    warm: bool,
+    prefetch_paths: bool,
+    nd: usize,
+    np16: usize,
+) {
+    let w = img.len();
+    let np = bufs.np;
+    let stride = np + 2;
+    let PassBuffers {
+        paths,
+        base,
+        prev_min,
+        cur_min,
+        h,
+        ..
+    } = bufs;
+    let [row0, row1, row2] = paths;
+    // Pixel x of direction `n` reads slot `base[n] + x + n` of the previous row
+    // and writes the slot beside it (see `PassBuffers`): the lower of the two is
+    // `x + lo[n]`.
+    let back = usize::from(!REV);
+    let lo = [base[0] - back, base[1] + 1 - back, base[2] + 2 - back];
+    let read = |n: usize, x: usize| base[n] + x + n;
+    // The horizontal path restarts at each row's first pixel.
+    h.fill(0);
+    let mut h_min = 0u8;
+    let mut last_i = 0u8;
+    for i in 0..w {
+        let x = if REV { w - 1 - i } else { i };
+        if i + PREFETCH_PX < w {
+            let xa = if REV {
+                x - PREFETCH_PX
+            } else {
+                x + PREFETCH_PX
+            };
+            if !warm {
+                prefetch(&s[xa * np16..(xa + 1) * np16]);
+            }
+            if prefetch_paths {
+                prefetch(&crow[xa * np..(xa + 1) * np]);
+                let dirs: &[usize] = if eight { &[0, 1, 2] } else { &[1] };
+                for &n in dirs {
+                    let r = read(n, xa) * stride;
+                    prefetch(&[&*row0, &*row1, &*row2][n][r..r + stride]);
+                }
+            }
+        }
+        // Unused on the second visit, which reads the costs back from `s`.
+        let c = &crow[x * np..(x + 1) * np];
+        let acc = if warm {
+            &mut [][..]
+        } else {
+            &mut s[x * np16..(x + 1) * np16]
+        };
+        let ix = img[x];
+        let p2h = if i == 0 {
+            p2_lut[0]
+        } else {
+            p2_lut[ix.abs_diff(last_i) as usize]
+        };
+        last_i = ix;
+        // Predecessors in the previous row at padded index x + j (pixel x − 1 + j).
+        let p2v = |j: usize| {
+            let px = x + j;
+            let pi = if (1..=w).contains(&px) {
+                prev_img[px - 1]
+            } else {
+                ix
+            };
+            p2_lut[ix.abs_diff(pi) as usize]
+        };
+        if eight {
+            let (prev0, cur0) = slots::<REV>(row0, x + lo[0], stride);
+            let (prev1, cur1) = slots::<REV>(row1, x + lo[1], stride);
+            let (prev2, cur2) = slots::<REV>(row2, x + lo[2], stride);
+            let (m, hm) = pixel_either!(warm, L, 3;
+                c,
+                acc,
+                (&mut h[..], h_min, p2h),
+                [prev0, prev1, prev2],
+                [prev_min[0][x], prev_min[1][x + 1], prev_min[2][x + 2]],
+                [p2v(0), p2v(1), p2v(2)],
+                p1,
+                [cur0, cur1, cur2],
+                first | warm,
+                nd,
+            );
+            h_min = hm;
+            cur_min[0][x + 1] = m[0];
+            cur_min[1][x + 1] = m[1];
+            cur_min[2][x + 1] = m[2];
+        } else {
+            let (prev1, cur1) = slots::<REV>(row1, x + lo[1], stride);
+            let (m, hm) = pixel_either!(warm, L, 1;
+                c,
+                acc,
+                (&mut h[..], h_min, p2h),
+                [prev1],
+                [prev_min[1][x + 1]],
+                [p2v(1)],
+                p1,
+                [cur1],
+                first | warm,
+                nd,
+            );
+            h_min = hm;
+            cur_min[1][x + 1] = m[0];
+        }
+    }
+}
+
 lanes_fn! {
     /// Aggregates one row of one pass into `s`. `reverse`: the pass walks right to
     /// left (and, by the caller, bottom to top). `warm`: only the paths that continue
@@ -548,85 +673,14 @@ lanes_fn! {
         nd: usize,
         np16: usize,
     ) {
-        let w = img.len();
-        let np = bufs.np;
-        let stride = np + 2;
-        let PassBuffers { paths, base, prev_min, cur_min, h, .. } = bufs;
-        let [row0, row1, row2] = paths;
-        let base = *base;
-        // The slot of the previous row a pixel's direction `n` reads, and the one it
-        // writes (see `PassBuffers`).
-        let read = |n: usize, x: usize| base[n] + x + n;
-        let write = |n: usize, x: usize| if reverse { read(n, x) + 1 } else { read(n, x) - 1 };
-        // The horizontal path restarts at each row's first pixel.
-        h.fill(0);
-        let mut h_min = 0u8;
-        let mut last_i = 0u8;
-        for i in 0..w {
-            let x = if reverse { w - 1 - i } else { i };
-            if i + PREFETCH_PX < w {
-                let xa = if reverse { x - PREFETCH_PX } else { x + PREFETCH_PX };
-                if !warm {
-                    prefetch(&s[xa * np16..(xa + 1) * np16]);
-                }
-                if prefetch_paths {
-                    prefetch(&crow[xa * np..(xa + 1) * np]);
-                    let dirs: &[usize] = if eight { &[0, 1, 2] } else { &[1] };
-                    for &n in dirs {
-                        let r = read(n, xa) * stride;
-                        prefetch(&[&*row0, &*row1, &*row2][n][r..r + stride]);
-                    }
-                }
-            }
-            // Unused on the second visit, which reads the costs back from `s`.
-            let c = &crow[x * np..(x + 1) * np];
-            let acc = if warm { &mut [][..] } else { &mut s[x * np16..(x + 1) * np16] };
-            let ix = img[x];
-            let p2h = if i == 0 { p2_lut[0] } else { p2_lut[ix.abs_diff(last_i) as usize] };
-            last_i = ix;
-            // Predecessors in the previous row at padded index x + j (pixel x − 1 + j).
-            let p2v = |j: usize| {
-                let px = x + j;
-                let pi = if (1..=w).contains(&px) { prev_img[px - 1] } else { ix };
-                p2_lut[ix.abs_diff(pi) as usize]
-            };
-            if eight {
-                let (prev0, cur0) = slots(row0, read(0, x), write(0, x), stride);
-                let (prev1, cur1) = slots(row1, read(1, x), write(1, x), stride);
-                let (prev2, cur2) = slots(row2, read(2, x), write(2, x), stride);
-                let (m, hm) = pixel_either!(warm, L, 3;
-                    c,
-                    acc,
-                    (&mut h[..], h_min, p2h),
-                    [prev0, prev1, prev2],
-                    [prev_min[0][x], prev_min[1][x + 1], prev_min[2][x + 2]],
-                    [p2v(0), p2v(1), p2v(2)],
-                    p1,
-                    [cur0, cur1, cur2],
-                    first | warm,
-                    nd,
-                );
-                h_min = hm;
-                cur_min[0][x + 1] = m[0];
-                cur_min[1][x + 1] = m[1];
-                cur_min[2][x + 1] = m[2];
-            } else {
-                let (prev1, cur1) = slots(row1, read(1, x), write(1, x), stride);
-                let (m, hm) = pixel_either!(warm, L, 1;
-                    c,
-                    acc,
-                    (&mut h[..], h_min, p2h),
-                    [prev1],
-                    [prev_min[1][x + 1]],
-                    [p2v(1)],
-                    p1,
-                    [cur1],
-                    first | warm,
-                    nd,
-                );
-                h_min = hm;
-                cur_min[1][x + 1] = m[0];
-            }
+        if reverse {
+            walk_row::<L, true>(
+                crow, s, img, prev_img, bufs, p2_lut, p1, eight, first, warm, prefetch_paths, nd, np16,
+            )
+        } else {
+            walk_row::<L, false>(
+                crow, s, img, prev_img, bufs, p2_lut, p1, eight, first, warm, prefetch_paths, nd, np16,
+            )
         }
     }
 }
