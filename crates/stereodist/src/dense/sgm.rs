@@ -483,18 +483,6 @@ fn pixel<L: Lanes, const N: usize, const WARM: bool>(
     (r, m[3].hmin())
 }
 
-/// [`pixel`] with `WARM` chosen at run time: one direct call in each branch, so
-/// that both are inlined.
-macro_rules! pixel_either {
-    ($warm:expr, $l:ty, $n:literal; $($a:expr),* $(,)?) => {
-        if $warm {
-            pixel::<$l, $n, true>($($a),*)
-        } else {
-            pixel::<$l, $n, false>($($a),*)
-        }
-    };
-}
-
 /// The `N` output rows as three, the missing ones empty (never touched when `N < 3`).
 #[inline(always)]
 fn pad3<const N: usize>(cur: [&mut [u8]; N]) -> [&mut [u8]; 3] {
@@ -526,11 +514,11 @@ fn lane_step<B: Bytes<W>, W>(
     l
 }
 
-/// [`aggregate_row`]'s walk, compiled once for each direction (`REV`: right to
-/// left) so that nothing in the pixel loop tests it.
+/// [`aggregate_row`]'s walk, compiled for each direction (`REV`: right to left) and
+/// kind of row (`WARM`: the warm-up's) so that the pixel loop tests neither.
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
-fn walk_row<L: Lanes, const REV: bool>(
+fn walk_row<L: Lanes, const REV: bool, const WARM: bool>(
     crow: &[u8],
     s: &mut [u16],
     img: &[u8],
@@ -540,7 +528,6 @@ fn walk_row<L: Lanes, const REV: bool>(
     p1: u8,
     eight: bool,
     first: bool,
-    warm: bool,
     prefetch_paths: bool,
     nd: usize,
     np16: usize,
@@ -575,7 +562,7 @@ fn walk_row<L: Lanes, const REV: bool>(
             } else {
                 x + PREFETCH_PX
             };
-            if !warm {
+            if !WARM {
                 prefetch(&s[xa * np16..(xa + 1) * np16]);
             }
             if prefetch_paths {
@@ -589,7 +576,7 @@ fn walk_row<L: Lanes, const REV: bool>(
         }
         // Unused on the second visit, which reads the costs back from `s`.
         let c = &crow[x * np..(x + 1) * np];
-        let acc = if warm {
+        let acc = if WARM {
             &mut [][..]
         } else {
             &mut s[x * np16..(x + 1) * np16]
@@ -615,7 +602,7 @@ fn walk_row<L: Lanes, const REV: bool>(
             let (prev0, cur0) = slots::<REV>(row0, x + lo[0], stride);
             let (prev1, cur1) = slots::<REV>(row1, x + lo[1], stride);
             let (prev2, cur2) = slots::<REV>(row2, x + lo[2], stride);
-            let (m, hm) = pixel_either!(warm, L, 3;
+            let (m, hm) = pixel::<L, 3, WARM>(
                 c,
                 acc,
                 (&mut h[..], h_min, p2h),
@@ -624,7 +611,7 @@ fn walk_row<L: Lanes, const REV: bool>(
                 [p2v(0), p2v(1), p2v(2)],
                 p1,
                 [cur0, cur1, cur2],
-                first | warm,
+                first | WARM,
                 nd,
             );
             h_min = hm;
@@ -633,7 +620,7 @@ fn walk_row<L: Lanes, const REV: bool>(
             cur_min[2][x + 1] = m[2];
         } else {
             let (prev1, cur1) = slots::<REV>(row1, x + lo[1], stride);
-            let (m, hm) = pixel_either!(warm, L, 1;
+            let (m, hm) = pixel::<L, 1, WARM>(
                 c,
                 acc,
                 (&mut h[..], h_min, p2h),
@@ -642,7 +629,7 @@ fn walk_row<L: Lanes, const REV: bool>(
                 [p2v(1)],
                 p1,
                 [cur1],
-                first | warm,
+                first | WARM,
                 nd,
             );
             h_min = hm;
@@ -673,14 +660,11 @@ lanes_fn! {
         nd: usize,
         np16: usize,
     ) {
-        if reverse {
-            walk_row::<L, true>(
-                crow, s, img, prev_img, bufs, p2_lut, p1, eight, first, warm, prefetch_paths, nd, np16,
-            )
-        } else {
-            walk_row::<L, false>(
-                crow, s, img, prev_img, bufs, p2_lut, p1, eight, first, warm, prefetch_paths, nd, np16,
-            )
+        match (reverse, warm) {
+            (true, false) => walk_row::<L, true, false>(crow, s, img, prev_img, bufs, p2_lut, p1, eight, first, prefetch_paths, nd, np16),
+            (false, false) => walk_row::<L, false, false>(crow, s, img, prev_img, bufs, p2_lut, p1, eight, first, prefetch_paths, nd, np16),
+            (true, true) => walk_row::<L, true, true>(crow, s, img, prev_img, bufs, p2_lut, p1, eight, first, prefetch_paths, nd, np16),
+            (false, true) => walk_row::<L, false, true>(crow, s, img, prev_img, bufs, p2_lut, p1, eight, first, prefetch_paths, nd, np16),
         }
     }
 }
