@@ -391,6 +391,13 @@ fn row_runs(marks: &[u8]) -> Vec<(u32, u32)> {
     runs
 }
 
+/// The mark of [`row_runs`] at a pixel that is `valid`, whose left neighbour is
+/// valid (`before`), and that continues its neighbour's run (`cont`).
+#[inline(always)]
+fn mark(valid: bool, before: bool, cont: bool) -> u8 {
+    (valid & !cont) as u8 | (((before & !cont) as u8) << 1)
+}
+
 simd_fn! {
     /// The marks of [`row_runs`] for a row of disparities: runs of valid (finite)
     /// values, each within `range` of its left neighbour. `marks.len() = d.len() + 1`.
@@ -404,8 +411,7 @@ simd_fn! {
         marks[0] = d.first().is_some_and(|v| v.is_finite()) as u8;
         for ((m, &v), &u) in marks[1..n].iter_mut().zip(&d[1..]).zip(&d[..n - 1]) {
             let (valid, before) = (v.is_finite(), u.is_finite());
-            let cont = valid & before & ((v - u).abs() <= range);
-            *m = (valid & !cont) as u8 | (((before & !cont) as u8) << 1);
+            *m = mark(valid, before, valid & before & ((v - u).abs() <= range));
         }
         marks[n] = (d.last().is_some_and(|v| v.is_finite()) as u8) << 1;
     }
@@ -426,8 +432,7 @@ simd_fn! {
         let pairs = g[1..].iter().zip(&g[..n - 1]).zip(p[1..].iter().zip(&p[..n - 1]));
         for (m, ((&v, &u), (&pv, &pu))) in marks[1..n].iter_mut().zip(pairs) {
             let (valid, before) = (pv != 0, pu != 0);
-            let cont = valid & before & (v.abs_diff(u) <= PLAIN_STEP);
-            *m = (valid & !cont) as u8 | (((before & !cont) as u8) << 1);
+            *m = mark(valid, before, valid & before & (v.abs_diff(u) <= PLAIN_STEP));
         }
         marks[n] = (p.last().is_some_and(|&v| v != 0) as u8) << 1;
     }
@@ -656,20 +661,21 @@ pub(crate) fn plain_surfaces(img: &[u8], w: usize, h: usize) -> Vec<Surface> {
     });
     // A region touching the picture's outer two pixels is open: its outline may lie
     // outside the picture.
-    let mut open = vec![false; regions.parent.len()];
+    let roots: Vec<usize> = (0..regions.parent.len()).map(|i| regions.root(i)).collect();
+    let mut open = vec![false; roots.len()];
     for (y, row) in runs.iter().enumerate() {
         for (k, &(a, b)) in row.iter().enumerate() {
             if y <= 1 || y + 2 >= h || a <= 1 || b as usize + 1 >= w {
-                open[regions.root(regions.first[y] + k)] = true;
+                open[roots[regions.first[y] + k]] = true;
             }
         }
     }
     // Surface index of each qualifying root, in raster order of their first runs.
-    let mut index = vec![u32::MAX; regions.parent.len()];
+    let mut index = vec![u32::MAX; roots.len()];
     let mut surfaces: Vec<Surface> = Vec::new();
     for (y, row) in runs.iter().enumerate() {
         for (k, &(a, b)) in row.iter().enumerate() {
-            let r = regions.root(regions.first[y] + k);
+            let r = roots[regions.first[y] + k];
             if open[r] || (regions.size[r] as usize) < PLAIN_MIN_PX {
                 continue;
             }
@@ -908,6 +914,16 @@ mod tests {
         }
     }
 
+    /// A small linear congruential generator: the same pseudo-random pictures on
+    /// every run.
+    fn lcg(seed: u32) -> impl FnMut() -> u32 {
+        let mut s = seed;
+        move || {
+            s = s.wrapping_mul(1103515245).wrapping_add(12345);
+            s >> 16
+        }
+    }
+
     /// Plain surfaces by a flood fill from each plain pixel, for comparison: each
     /// region's sorted pixels and its rim, in raster order of their first pixels.
     fn surfaces_by_flood(img: &[u8], w: usize, h: usize) -> Vec<(Vec<u32>, Vec<u32>)> {
@@ -950,11 +966,7 @@ mod tests {
         // split by a gentle ramp into steps, on noise that is not plain; tall enough
         // for several bands of rows.
         for (w, h, seed) in [(90, 140, 3u32), (61, 77, 8), (200, 64, 21)] {
-            let mut s = seed;
-            let mut rnd = || {
-                s = s.wrapping_mul(1103515245).wrapping_add(12345);
-                s >> 16
-            };
+            let mut rnd = lcg(seed);
             let img: Vec<u8> = (0..w * h)
                 .map(|i| {
                     let (x, y) = (i % w, i / w);
@@ -1036,11 +1048,7 @@ mod tests {
     fn speckle_regions_match_a_flood_fill_across_bands() {
         // Tall enough for several bands of rows, with regions crossing their borders.
         for (w, h, seed, holes) in [(37, 150, 5u32, 7), (64, 97, 11, 3), (5, 300, 2, 4)] {
-            let mut s = seed;
-            let mut rnd = || {
-                s = s.wrapping_mul(1103515245).wrapping_add(12345);
-                s >> 16
-            };
+            let mut rnd = lcg(seed);
             let data: Vec<f32> = (0..w * h)
                 .map(|i| {
                     let (x, y) = ((i % w) as f32, (i / w) as f32);

@@ -71,9 +71,10 @@ const PREFETCH_PATHS_ABOVE: usize = 8 << 20;
 /// path decays by about `P1`…`P2` per pixel of texture, so a few dozen rows leave the
 /// strip's result nearly the same as one pass over the whole picture. The warm-up is
 /// work the downward pass has no share of, so its core idles meanwhile: with strips
-/// of `n` rows two threads can be at most `(2n + WARMUP_ROWS) / (n + WARMUP_ROWS)`
-/// times as fast as one (1.74 for the 140-row strips of a 2964 px wide picture at 288
-/// disparities with 48 rows, 1.85 with 24). Measured with 48 → 24 rows: Motorcycle
+/// of `n` rows, and a warm-up row costing `k` strip rows, two threads can be at most
+/// `(2n + k·WARMUP_ROWS) / (n + k·WARMUP_ROWS)` times as fast as one (`k` is 0.8 to
+/// 1.0 at 4224×2833 / 400 disparities: 24 ms for the warm-up of a 73-row strip whose
+/// rows took 1.0–1.3 ms each). Measured with 48 → 24 rows: Motorcycle
 /// upscaled 4× (strips of 140 rows) bad-2 filled 14.46 → 14.47 %, D1 5.26 → 5.27 %;
 /// strips of about 60 rows against one pass, Motorcycle bad-2 4.24 → 4.24 %, KITTI
 /// 000000 D1 7.12 → 7.15 %.
@@ -131,7 +132,7 @@ pub(crate) fn run(
     let mut confidence = Vec::with_capacity(w * h);
     let np = first.as_ref().map_or(0, |c| c.np);
     let mut down_bufs = PassBuffers::new(w, np);
-    let pass_bytes = 3 * (w + 2) * (np + 2) + w * np + w * np16 * 2;
+    let pass_bytes = down_bufs.paths.iter().map(Vec::len).sum::<usize>() + w * np + w * np16 * 2;
     let prefetch_paths = pass_bytes > PREFETCH_PATHS_ABOVE;
     let mut down_crow = first.as_ref().unwrap().new_row(SENTINEL);
     let mut up_crow = down_crow.clone();
@@ -661,10 +662,26 @@ lanes_fn! {
         np16: usize,
     ) {
         match (reverse, warm) {
-            (true, false) => walk_row::<L, true, false>(crow, s, img, prev_img, bufs, p2_lut, p1, eight, first, prefetch_paths, nd, np16),
-            (false, false) => walk_row::<L, false, false>(crow, s, img, prev_img, bufs, p2_lut, p1, eight, first, prefetch_paths, nd, np16),
-            (true, true) => walk_row::<L, true, true>(crow, s, img, prev_img, bufs, p2_lut, p1, eight, first, prefetch_paths, nd, np16),
-            (false, true) => walk_row::<L, false, true>(crow, s, img, prev_img, bufs, p2_lut, p1, eight, first, prefetch_paths, nd, np16),
+            (true, false) => {
+                walk_row::<L, true, false>(
+                    crow, s, img, prev_img, bufs, p2_lut, p1, eight, first, prefetch_paths, nd, np16,
+                )
+            }
+            (false, false) => {
+                walk_row::<L, false, false>(
+                    crow, s, img, prev_img, bufs, p2_lut, p1, eight, first, prefetch_paths, nd, np16,
+                )
+            }
+            (true, true) => {
+                walk_row::<L, true, true>(
+                    crow, s, img, prev_img, bufs, p2_lut, p1, eight, first, prefetch_paths, nd, np16,
+                )
+            }
+            (false, true) => {
+                walk_row::<L, false, true>(
+                    crow, s, img, prev_img, bufs, p2_lut, p1, eight, first, prefetch_paths, nd, np16,
+                )
+            }
         }
     }
 }
