@@ -464,6 +464,13 @@ pub(crate) mod limits {
     pub const DENSE_UNIQUENESS_PCT: u32 = 5;
     /// The window match and the dense map agree within this.
     pub const DENSE_AGREEMENT_PX: f64 = 1.5;
+    /// A window too plain to match on its own confirms a matched dense value when its
+    /// best lies this near it, px. Tighter than [`DENSE_AGREEMENT_PX`]: a plain
+    /// window's best wanders with the noise, and within 1.5 px it met the dense value
+    /// by chance often enough to pass a wrong one (at the seeded truth pixels of
+    /// `../shared/data`, 15 of 200 such answers were more than 1 px off, 5 of 160
+    /// within 0.5 px).
+    pub const PLAIN_AGREEMENT_PX: f64 = 0.5;
     /// Valid dense values needed in the 5×5 neighbourhood.
     pub const DENSE_MIN_NEIGHBOURS: usize = 13;
     /// How many times the fit's own disparity sigma the reported one is (see
@@ -484,6 +491,17 @@ pub(crate) mod limits {
     /// point and its neighbour to call the point hidden, px: room for the dense map's
     /// own subpixel error at both ends.
     pub const HIDDEN_SLACK_PX: f64 = 1.0;
+    /// How far, px, a window and the dense map both carry a nearer surface's disparity
+    /// into the occlusion band on its left: a point that much inside the band still
+    /// counts as hidden (measured at the seeded truth pixels of `../shared/data`, the
+    /// rims that took a nearer surface's disparity reached 2 to 4 px into the band).
+    pub const HIDDEN_RIM_PX: f64 = 4.0;
+    /// A change of disparity along the row larger than this is a depth edge, px.
+    pub const DEPTH_JUMP_PX: f64 = 2.0;
+    /// How far either side of a point a depth edge in the dense map makes its window
+    /// suspect, in half-sides of the window: its support and the band the dense map
+    /// itself carries a nearer surface past its outline.
+    pub const EDGE_REACH_HALF_SIDES: f64 = 1.5;
 }
 
 /// The dense map's value at `p` and its confidence, used only where its neighbourhood
@@ -522,6 +540,13 @@ fn dense_at(map: &DisparityMap, p: LeftPx, x0: usize, y0: usize) -> Option<(f64,
 /// the dense matcher both carry a near object's disparity a few pixels past its
 /// outline; the neighbours beyond that band still say where the point belongs.
 /// Two neighbours in a row must agree, so one stray dense value does not decide.
+///
+/// On the left, where the band a nearer surface hides lies, the test reaches
+/// [`limits::HIDDEN_RIM_PX`] further: left of a surface `s` px nearer in disparity the
+/// band is `s` px wide, and windows and the dense map carry the nearer disparity up to
+/// the rim into it. A point at the nearer disparity with farther neighbours less than
+/// `s` plus the rim away may lie in that rim; a genuine point that near the nearer
+/// surface's edge, whose window straddles it, is not trusted either.
 fn hidden_at(map: &DisparityMap, p: LeftPx, x0: usize, y0: usize, d: f64) -> bool {
     let (x, y) = (
         p.x.round() as isize - x0 as isize,
@@ -553,8 +578,12 @@ fn hidden_at(map: &DisparityMap, p: LeftPx, x0: usize, y0: usize, d: f64) -> boo
         let mut run = 0;
         for k in 1..=reach {
             let conflict = at(x + side * k).is_some_and(|dn| {
-                let step = if side < 0 { d - dn } else { dn - d };
-                step > k as f64 + limits::HIDDEN_SLACK_PX
+                if side < 0 {
+                    let step = d - dn;
+                    step > limits::DEPTH_JUMP_PX && step > k as f64 - limits::HIDDEN_RIM_PX
+                } else {
+                    dn - d > k as f64 + limits::HIDDEN_SLACK_PX
+                }
             });
             run = if conflict { run + 1 } else { 0 };
             if run >= 2 {
@@ -691,14 +720,24 @@ fn decide(
         // where the dense map has no better answer than the window.
         // Nor where the window's best lies at the edge of the search: the dense map
         // searched the same range and cannot see beyond it either.
-        // And on a plain patch only where the window's fit can refine the dense value:
-        // there a value the pictures cannot confirm locally is the semi-global
-        // smoothing's guess, carried in from the patch's edges.
+        // And on a plain patch only where the window's fit can refine the dense value,
+        // or where the dense value was matched (not filled in from a plain surface's
+        // rim), the window's own best lands on it, and no closed plain surface lies
+        // under the point: there a value the pictures cannot confirm locally may be the
+        // semi-global smoothing's guess, carried in from the patch's edges, and a
+        // window too plain to trust on its own that agrees with a matched value is a
+        // second witness. On a closed plain surface (a board) both are located by the
+        // same outline, so they are not; the surface's own match, tried first, decides.
         (status, _, Some(ds))
             if !matches!(
                 status,
                 Status::Border | Status::Inconsistent | Status::OutOfRange
-            ) && (status != Status::LowTexture || refine_at(left, right, p, ds).is_some()) =>
+            ) && (status != Status::LowTexture
+                || (dense_conf > 0.0
+                    && m.disparity_px
+                        .is_some_and(|dw| (dw - ds).abs() <= limits::PLAIN_AGREEMENT_PX)
+                    && grown().is_none())
+                || refine_at(left, right, p, ds).is_some()) =>
         {
             m = dense_fit(left, right, rig, p, ds, m, dense_conf);
             (
@@ -712,8 +751,54 @@ fn decide(
             "the dense map has no reliable value here either".to_string(),
         ),
     };
+    // A window across a depth edge may have been located by the nearer object's
+    // outline, and the dense map carries that object's disparity past its outline as
+    // well, so the two agree on a wrong answer. The surface the point lies on tells:
+    // grown in the right picture at the match, a surface seen whole there keeps its
+    // shape; one partly hidden there, or taken for another, does not.
+    let straddles = |m: &PointMatch| {
+        let reach = limits::EDGE_REACH_HALF_SIDES * (m.window / 2) as f64;
+        m.status == Status::Ok
+            && !m.surface
+            && m.disparity_px.zip(map).is_some_and(|(d, (map, x0, y0))| {
+                depth_edge_near(map, p, x0, y0, d, reach.round() as usize)
+            })
+            && surface().is_some_and(|s| s.status == Status::Inconsistent)
+    };
+    let note = if straddles(&m) {
+        m.status = Status::Inconsistent;
+        "the window lies across a depth edge of the dense map, and the surface the point lies on does not keep its shape in the right picture at this disparity: the point may be hidden there, or the window located by a nearer object's outline".to_string()
+    } else {
+        note
+    };
     let note = mark_hidden(&mut m, map, p).unwrap_or(note);
     with_note(to_measurement(rig, p, m, false, method), note)
+}
+
+/// True when the dense `map` (of the rectangle from `x0`, `y0`) has, on `p`'s row
+/// within `reach` px of it, a value more than [`limits::DEPTH_JUMP_PX`] from `d`.
+fn depth_edge_near(
+    map: &DisparityMap,
+    p: LeftPx,
+    x0: usize,
+    y0: usize,
+    d: f64,
+    reach: usize,
+) -> bool {
+    let (x, y) = (
+        p.x.round() as isize - x0 as isize,
+        p.y.round() as isize - y0 as isize,
+    );
+    if y < 0 || y as usize >= map.height {
+        return false;
+    }
+    let row = &map.data[y as usize * map.width..(y as usize + 1) * map.width];
+    let lo = (x - reach as isize).max(0);
+    let hi = (x + reach as isize).min(map.width as isize - 1);
+    lo <= hi
+        && row[lo as usize..=hi as usize]
+            .iter()
+            .any(|&v| v.is_finite() && (v as f64 - d).abs() > limits::DEPTH_JUMP_PX)
 }
 
 /// Marks an ok match inconsistent where at its disparity the point would lie behind
@@ -922,4 +1007,65 @@ fn check_rig_size(left: &GrayImage, rig: &Rig) -> Result<()> {
         ));
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// `h` copies of `row`.
+    fn rows(row: &[f32], h: usize) -> DisparityMap {
+        DisparityMap {
+            width: row.len(),
+            height: h,
+            data: row.repeat(h),
+            confidence: vec![1.0; row.len() * h],
+        }
+    }
+
+    /// A farther surface (30 px) up to column 19, no values across a gap, then a
+    /// nearer one (46 px). Left of the nearer surface 16 px of the farther one are
+    /// hidden; its first pixel is trusted only with the gap at least that plus the rim.
+    #[test]
+    fn a_nearer_surface_beside_a_narrow_gap_is_not_trusted() {
+        for (gap, hidden) in [(10, true), (14, true), (17, true), (19, false), (24, false)] {
+            let start = 20 + gap;
+            let mut row = vec![30.0f32; start];
+            row[20..].fill(f32::INFINITY);
+            row.extend([46.0f32; 20]);
+            let map = rows(&row, 3);
+            let p = LeftPx::new(start as f64, 1.0);
+            assert_eq!(hidden_at(&map, p, 0, 0, 46.0), hidden, "gap {gap}");
+            // At the farther surface's own disparity nothing is hidden on the left.
+            assert!(!hidden_at(&map, LeftPx::new(10.0, 1.0), 0, 0, 30.0));
+        }
+    }
+
+    #[test]
+    fn depth_edges_are_found_within_the_reach_only() {
+        let mut row = vec![30.0f32; 80];
+        row[40] = 46.0;
+        row[60] = 31.5;
+        let map = rows(&row, 1);
+        for (x, near) in [
+            (31, true),
+            (30, false),
+            (49, true),
+            (50, false),
+            (62, false),
+        ] {
+            let p = LeftPx::new(x as f64, 0.0);
+            assert_eq!(depth_edge_near(&map, p, 0, 0, 30.0, 9), near, "x {x}");
+        }
+        // Outside the map's rows, or a crop's offset moving the point off it.
+        assert!(!depth_edge_near(
+            &map,
+            LeftPx::new(40.0, 1.0),
+            0,
+            0,
+            30.0,
+            9
+        ));
+        assert!(depth_edge_near(&map, LeftPx::new(45.0, 3.0), 5, 3, 30.0, 0));
+    }
 }

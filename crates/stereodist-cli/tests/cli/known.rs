@@ -94,10 +94,10 @@ fn references_that_cannot_be_used_are_named() {
         let refs: Vec<&str> = a.iter().map(String::as_str).collect();
         fails(&refs, needles)
     };
-    // The board's plain white frame matches nothing.
+    // The plain sky matches nothing.
     run(
-        &["--known-distance", "450,590=10m"],
-        &["--known-distance 450,590=10m", "low_texture"],
+        &["--known-distance", "800,100=10m"],
+        &["--known-distance 800,100=10m", "low_texture"],
     );
     run(
         &["--known-distance", "330,602=10"],

@@ -189,10 +189,11 @@ fn motorcycle_points() {
     let spec = dir.join("middlebury/2014Q/Motorcycle");
     let s = evaluate_points(spec.to_str().unwrap(), 300, 1, 128);
     report("motorcycle", &s);
-    assert!(s.ok_share >= 0.78, "ok share {}", s.ok_share);
-    assert!(s.gross_share_ok <= 0.055, "gross {}", s.gross_share_ok);
+    // 76.7 % ok, 2.17 % gross, median 0.211 px measured.
+    assert!(s.ok_share >= 0.76, "ok share {}", s.ok_share);
+    assert!(s.gross_share_ok <= 0.025, "gross {}", s.gross_share_ok);
     assert!(
-        s.median_abs_err_ok <= 0.24,
+        s.median_abs_err_ok <= 0.22,
         "median {}",
         s.median_abs_err_ok
     );
@@ -228,11 +229,38 @@ fn kitti_points() {
     }
 }
 
-// 59.0 % and 72.3 % measured: a dense value the window cannot refine on a plain
-// patch is no longer given as an answer.
-const KITTI_MIN_OK: f64 = 0.57;
+// 55.0 % and 69.7 % ok measured, 3.64 % and 0.96 % gross, medians 0.520 and 0.669 px:
+// windows across a depth edge whose surface does not keep its shape on the right are
+// no longer answers.
+const KITTI_MIN_OK: f64 = 0.54;
 const KITTI_MAX_GROSS: f64 = 0.04;
 const KITTI_MAX_MEDIAN: f64 = 0.70;
+
+/// The least textured fifth of the truth pixels (walls, wood, a dark sweater), where
+/// windows alone say `low_texture`: a window too plain to trust alone confirms a
+/// matched dense value it lands on. Measured (300 points each): Wood2 83.7 % ok,
+/// Reindeer 72.0 %, no gross error on either.
+#[test]
+fn least_textured_points() {
+    let Some(dir) = data_dir() else { return };
+    for (case, min_ok, max_gross) in [("Wood2", 0.82, 0.005), ("Reindeer", 0.70, 0.005)] {
+        let spec = dir.join("middlebury/2005-2006H").join(case);
+        let s = evaluate_lowtex_points(spec.to_str().unwrap(), 300, 11, 128);
+        report_as(case, "least textured fifth", &s);
+        assert!(s.ok_share >= min_ok, "{case}: ok share {}", s.ok_share);
+        assert!(
+            s.gross_share_ok <= max_gross,
+            "{case}: gross {}",
+            s.gross_share_ok
+        );
+        assert!(
+            s.within_2sigma >= SIGMA_MIN_2 && s.within_3sigma >= SIGMA_MIN_3,
+            "{case}: {} within 2σ′, {} within 3σ′",
+            s.within_2sigma,
+            s.within_3sigma
+        );
+    }
+}
 
 /// The window matcher alone, for the record: what the dense cross-check adds.
 #[test]
