@@ -481,6 +481,15 @@ pub(crate) mod limits {
     /// Disparity sigma given to a dense value the window fit could not refine: the
     /// semi-global matcher's subpixel precision on real pictures.
     pub const DENSE_SIGMA_PX: f64 = 0.5;
+    /// One standard deviation of a matched dense value's subpixel disparity, px, when
+    /// it is weighed against a window's (see [`super::with_dense_value`]): at the seeded
+    /// truth pixels of the real cases the map's median error was 0.06–0.37 px on
+    /// Middlebury and 0.43–0.53 px on KITTI.
+    pub const DENSE_SUBPIXEL_SIGMA_PX: f64 = 0.5;
+    /// The two values are weighed together only when they lie within this many of
+    /// their joint standard deviations: a map value further off is a different answer
+    /// (a board's face smoothed over by the paths, a rim), not a second measurement.
+    pub const WEIGH_IN_SIGMAS: f64 = 2.0;
     /// A dense value this near either end of the searched range is not used, px.
     pub const RANGE_EDGE_PX: f64 = 1.0;
     /// How far along the row the dense map's neighbours are asked whether a match
@@ -649,6 +658,9 @@ fn decide(
             .filter(|s| wide(s) && ok_near(s, d))
             .cloned()
     };
+    // A matched dense value that confirms the window's, weighed in once the checks
+    // below have passed on the window's own disparity.
+    let mut weigh_in = None;
     let (method, note) = match (m.status, m.disparity_px, dense) {
         (Status::Ok, Some(dw), Some(ds))
             if m.surface && (dw - ds).abs() <= limits::DENSE_AGREEMENT_PX =>
@@ -667,10 +679,13 @@ fn decide(
                         "matched on the surface the point lies on (the window's match agrees), confirmed by the dense map".to_string(),
                     )
                 }
-                _ => (
-                    Matched::WindowAndDense(cost),
-                    "window match confirmed by the dense map".to_string(),
-                ),
+                _ => {
+                    weigh_in = (dense_conf > 0.0).then_some(ds);
+                    (
+                        Matched::WindowAndDense(cost),
+                        "window match confirmed by the dense map".to_string(),
+                    )
+                }
             }
         }
         (Status::Ok, Some(dw), Some(ds)) => {
@@ -772,6 +787,9 @@ fn decide(
         note
     };
     let note = mark_hidden(&mut m, map, p).unwrap_or(note);
+    if let (Status::Ok, Some(ds)) = (m.status, weigh_in) {
+        m = with_dense_value(m, ds);
+    }
     with_note(to_measurement(rig, p, m, false, method), note)
 }
 
@@ -858,6 +876,33 @@ fn dense_fit(
         curve_min_disp: m.curve_min_disp,
         surface: false,
     }
+}
+
+/// A confirmed window match `m` with the dense map's matched value `ds` at the point
+/// taken in, each weighted by the inverse of its variance (the window's as reported,
+/// see [`reported_sigma`]'s scale, the map's [`limits::DENSE_SUBPIXEL_SIGMA_PX`]).
+/// The semi-global map's subpixel value rests on the whole neighbourhood's costs and,
+/// at the seeded truth pixels of `../shared/data`, was nearer the truth than the
+/// window's fit on all but two of the 14 real samples (median error 0.19 against
+/// 0.22 px on Motorcycle); a precise window (a rendered board, a sharp texture) keeps
+/// nearly all the weight. The sigma stays the window's: the two share their pictures,
+/// so the weighted mean is not known to be better than either.
+fn with_dense_value(mut m: PointMatch, ds: f64) -> PointMatch {
+    let (Some(dw), Some(fit)) = (m.disparity_px, m.disparity_sigma_px) else {
+        return m;
+    };
+    let sw = limits::SIGMA_SCALE * fit;
+    let sd = limits::DENSE_SUBPIXEL_SIGMA_PX;
+    if (ds - dw).abs() > limits::WEIGH_IN_SIGMAS * sw.hypot(sd) {
+        return m;
+    }
+    let wd = sw * sw / (sw * sw + sd * sd);
+    let d = dw + wd * (ds - dw);
+    m.disparity_px = Some(d);
+    if let Some(r) = &mut m.right {
+        r.x -= d - dw;
+    }
+    m
 }
 
 /// The disparity's standard deviation as reported, from the fit's own: widened by

@@ -43,15 +43,18 @@ fn a_known_distance_scales_every_other_board() {
     let (v, stderr) = measure_known(&["--known-distance", "330,602=9.986m"]);
     let worst = worst_pct(&v);
     println!("--known-distance: worst board {worst:.2} %");
-    // 0.65 % measured (the 50 m board).
-    assert!(worst < 0.8, "{worst} %");
+    // 0.27 % measured.
+    assert!(worst < 0.35, "{worst} %");
     let first = &v[0];
     let b = first["solved"]["baseline_m"].as_f64().unwrap();
     let s = first["solved"]["baseline_sigma_m"].as_f64().unwrap();
     assert!((b - 0.2).abs() < 2.0 * s && s < 0.005, "{b} ± {s}");
     assert!(first["solved"]["doffs_sigma_px"].is_null());
     assert!(first["camera_source"].as_str().unwrap().contains("solved"));
-    assert!(stderr.contains("baseline 0.2"), "{stderr}");
+    assert!(
+        reported_baseline(&stderr, "baseline ").is_some_and(|b| (b - 0.2).abs() < 0.004),
+        "{stderr}"
+    );
     // No range was given: it was estimated, and says so.
     assert_eq!(first["disparity_range_source"], "auto");
     let range = first["disparity_range_px"].as_array().unwrap();
@@ -183,7 +186,10 @@ fn depth_takes_its_scale_from_a_known_distance() {
     };
     let (summary, solved) = depth_of("solved", &["--known-distance", "330,602=9.986m"]);
     let (_, given) = depth_of("given", &["--baseline", "0.2m"]);
-    assert!(summary.contains("solved: baseline 0.2"), "{summary}");
+    assert!(
+        reported_baseline(&summary, "solved: baseline ").is_some_and(|b| (b - 0.2).abs() < 0.004),
+        "{summary}"
+    );
     assert!(summary.contains(" ± "), "{summary}");
     assert!(summary.contains("disparity range 0..="), "{summary}");
     let scale = solved
@@ -197,9 +203,11 @@ fn depth_takes_its_scale_from_a_known_distance() {
         "depth --known-distance: boards {solved:.3?} m, worst {scale:.3} % from --baseline 0.2m; {} m board {near:.2} % from the truth",
         m.distance_m
     );
-    // Measured: 0.00 % (the solved baseline is 0.2000 m) and 0.47 %.
-    assert!(scale < 0.1, "{scale} %");
-    assert!(near < 0.7, "{near} %");
+    // Measured: 0.12 % (the reference's 9.986 m is 0.14 % short of the board's 10 m,
+    // which the point now reads at 9.998 m, and the solved baseline follows the
+    // reference) and 0.35 %.
+    assert!(scale < 0.2, "{scale} %");
+    assert!(near < 0.45, "{near} %");
     // A reference that gives no scale is refused before matching, named as given.
     let out = dir.path("far");
     fails(
@@ -231,4 +239,10 @@ fn a_given_range_is_used_and_reported_as_given() {
 fn tempfile_dir() -> String {
     let d = std::env::temp_dir().join(format!("stereodist-known-depth-{}", std::process::id()));
     d.display().to_string()
+}
+
+/// The baseline, m, that `text` reports right after the first `prefix`.
+fn reported_baseline(text: &str, prefix: &str) -> Option<f64> {
+    let rest = &text[text.find(prefix)? + prefix.len()..];
+    rest.split_whitespace().next()?.parse().ok()
 }

@@ -189,11 +189,11 @@ fn motorcycle_points() {
     let spec = dir.join("middlebury/2014Q/Motorcycle");
     let s = evaluate_points(spec.to_str().unwrap(), 300, 1, 128);
     report("motorcycle", &s);
-    // 76.7 % ok, 2.17 % gross, median 0.211 px measured.
+    // 76.7 % ok, 1.74 % gross, median 0.187 px measured.
     assert!(s.ok_share >= 0.76, "ok share {}", s.ok_share);
-    assert!(s.gross_share_ok <= 0.025, "gross {}", s.gross_share_ok);
+    assert!(s.gross_share_ok <= 0.02, "gross {}", s.gross_share_ok);
     assert!(
-        s.median_abs_err_ok <= 0.22,
+        s.median_abs_err_ok <= 0.19,
         "median {}",
         s.median_abs_err_ok
     );
@@ -229,12 +229,10 @@ fn kitti_points() {
     }
 }
 
-// 55.0 % and 69.7 % ok measured, 3.64 % and 0.96 % gross, medians 0.520 and 0.669 px:
-// windows across a depth edge whose surface does not keep its shape on the right are
-// no longer answers.
+// 55.0 % and 69.7 % ok measured, 3.64 % and 0.48 % gross, medians 0.538 and 0.552 px.
 const KITTI_MIN_OK: f64 = 0.54;
 const KITTI_MAX_GROSS: f64 = 0.04;
-const KITTI_MAX_MEDIAN: f64 = 0.70;
+const KITTI_MAX_MEDIAN: f64 = 0.56;
 
 /// The least textured fifth of the truth pixels (walls, wood, a dark sweater), where
 /// windows alone say `low_texture`: a window too plain to trust alone confirms a

@@ -63,8 +63,8 @@ fn err_pct(r: &Reading) -> Option<f64> {
 /// Cross boards: every click `ok` and within 1 %, every `ok` box within 0.15 %; plain
 /// boards: every `ok` click within 2 % and at least 4 of 6 measured, every `ok` box
 /// within 0.6 % (the issue asks 1 % of both). (Measured: every cross click `ok`, worst
-/// 0.22 %, boxes 0.12 %; plain clicks 0.10 %, 4 of 6 at every baseline; plain boxes all
-/// `ok`, worst 0.50 % at 60 m, a 17 px board.)
+/// 0.58 % at 60 m, boxes 0.12 %; plain clicks 0.10 %, 4 of 6 at every baseline; plain
+/// boxes all `ok`, worst 0.50 % at 60 m, a 17 px board.)
 #[test]
 fn paper_targets_at_their_centres_and_in_boxes() {
     for kind in [BoardKind::Cross, BoardKind::Plain] {
