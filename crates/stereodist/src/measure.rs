@@ -513,14 +513,20 @@ pub(crate) mod limits {
     pub const EDGE_REACH_HALF_SIDES: f64 = 1.5;
 }
 
+/// The pixel of a dense map whose top-left pixel lies at `(x0, y0)` of the picture
+/// that holds `p` (negative or past the map's size when `p` lies outside it).
+fn map_px(p: LeftPx, x0: usize, y0: usize) -> (isize, isize) {
+    (
+        p.x.round() as isize - x0 as isize,
+        p.y.round() as isize - y0 as isize,
+    )
+}
+
 /// The dense map's value at `p` and its confidence, used only where its neighbourhood
 /// agrees with it: an isolated value in a ragged patch of the map is as likely a
 /// mismatch as not. `(x0, y0)` is where the map's top-left pixel lies in the picture.
 fn dense_at(map: &DisparityMap, p: LeftPx, x0: usize, y0: usize) -> Option<(f64, f64)> {
-    let (x, y) = (
-        p.x.round() as isize - x0 as isize,
-        p.y.round() as isize - y0 as isize,
-    );
+    let (x, y) = map_px(p, x0, y0);
     let index = |x: isize, y: isize| {
         (x >= 0 && y >= 0 && (x as usize) < map.width && (y as usize) < map.height)
             .then(|| y as usize * map.width + x as usize)
@@ -557,10 +563,7 @@ fn dense_at(map: &DisparityMap, p: LeftPx, x0: usize, y0: usize) -> Option<(f64,
 /// `s` plus the rim away may lie in that rim; a genuine point that near the nearer
 /// surface's edge, whose window straddles it, is not trusted either.
 fn hidden_at(map: &DisparityMap, p: LeftPx, x0: usize, y0: usize, d: f64) -> bool {
-    let (x, y) = (
-        p.x.round() as isize - x0 as isize,
-        p.y.round() as isize - y0 as isize,
-    );
+    let (x, y) = map_px(p, x0, y0);
     if y < 0 || y as usize >= map.height || x < 0 || x as usize >= map.width {
         return false;
     }
@@ -771,16 +774,14 @@ fn decide(
     // well, so the two agree on a wrong answer. The surface the point lies on tells:
     // grown in the right picture at the match, a surface seen whole there keeps its
     // shape; one partly hidden there, or taken for another, does not.
-    let straddles = |m: &PointMatch| {
-        let reach = limits::EDGE_REACH_HALF_SIDES * (m.window / 2) as f64;
-        m.status == Status::Ok
-            && !m.surface
-            && m.disparity_px.zip(map).is_some_and(|(d, (map, x0, y0))| {
-                depth_edge_near(map, p, x0, y0, d, reach.round() as usize)
-            })
-            && surface().is_some_and(|s| s.status == Status::Inconsistent)
-    };
-    let note = if straddles(&m) {
+    let reach = (limits::EDGE_REACH_HALF_SIDES * (m.window / 2) as f64).round() as usize;
+    let straddles = m.status == Status::Ok
+        && !m.surface
+        && m.disparity_px
+            .zip(map)
+            .is_some_and(|(d, (map, x0, y0))| depth_edge_near(map, p, x0, y0, d, reach))
+        && surface().is_some_and(|s| s.status == Status::Inconsistent);
+    let note = if straddles {
         m.status = Status::Inconsistent;
         "the window lies across a depth edge of the dense map, and the surface the point lies on does not keep its shape in the right picture at this disparity: the point may be hidden there, or the window located by a nearer object's outline".to_string()
     } else {
@@ -803,10 +804,7 @@ fn depth_edge_near(
     d: f64,
     reach: usize,
 ) -> bool {
-    let (x, y) = (
-        p.x.round() as isize - x0 as isize,
-        p.y.round() as isize - y0 as isize,
-    );
+    let (x, y) = map_px(p, x0, y0);
     if y < 0 || y as usize >= map.height {
         return false;
     }
