@@ -6,7 +6,8 @@ use crate::error::{Error, Result};
 use crate::image::GrayImage;
 use crate::matching::support;
 use crate::matching::{
-    match_box, match_paper, match_point, refine_at, Cost, MatchOptions, PointMatch, Status,
+    confirms_both_ways, match_box, match_paper, match_point, refine_at, Cost, MatchOptions,
+    PointMatch, Status,
 };
 use crate::pixel::{CameraPoint, LeftPx, RightPx};
 use std::cell::OnceCell;
@@ -761,6 +762,22 @@ fn decide(
             (
                 Matched::DenseFit,
                 format!("the window match alone was {}; the dense map's value, refined by the window's fit, is used", status.name()),
+            )
+        }
+        // Where the window's best agrees with a matched dense value but failed its
+        // back-match at the size the ladder settled on, the value may still be
+        // confirmed both ways at one of the ladder's sizes: at the seeded truth pixels of
+        // `../shared/data` (3 seeds) 116 of 142 such answers were within 1 px and 4
+        // more than 3 px off, mostly in gaps narrower than the window.
+        (Status::Inconsistent, Some(dw), Some(ds))
+            if dense_conf > 0.0
+                && (dw - ds).abs() <= limits::DENSE_AGREEMENT_PX
+                && confirms_both_ways(left, right, p, ds, opts).is_some() =>
+        {
+            m = dense_fit(left, right, rig, p, ds, m, dense_conf);
+            (
+                Matched::DenseFit,
+                "the window's match did not match back at its size, but the dense map's value agrees with it and is confirmed both ways by a window; refined by the window's fit".to_string(),
             )
         }
         (Status::Border, _, _) => (Matched::Window(cost), String::new()),

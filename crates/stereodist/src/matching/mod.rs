@@ -447,6 +447,63 @@ pub(crate) fn refine_at(
     None
 }
 
+/// The window size at which a disparity `d` found by other means (the dense matcher)
+/// is confirmed both ways at `p`: the first of the ladder, among those with enough
+/// texture, where `d` is a local minimum of the forward cost curve and the right
+/// window at `x − d` matches back to `p`. Where the window's best failed its
+/// back-match at the size the ladder settled on (or the sizes disagreed), the same
+/// best can still pass at one size; in an occlusion the right window at `x − d` shows the nearer object,
+/// which matches back to where that object is in the left picture, not to `p`.
+pub(crate) fn confirms_both_ways(
+    left: &GrayImage,
+    right: &GrayImage,
+    p: LeftPx,
+    d: f64,
+    opts: &MatchOptions,
+) -> Option<usize> {
+    let (x, y) = check_point(left, p).ok()?;
+    let d_int = d.round() as i32;
+    let (xi, width) = (x as i32, left.width() as i32);
+    for &w in WINDOW_LADDER.iter() {
+        let h = w / 2;
+        if x < h || y < h || x + h >= left.width() || y + h >= left.height() {
+            return None;
+        }
+        let weights = support_weights(left, x, y, h);
+        if window_std(left, x, y, h, &weights) < limits::MIN_TEXTURE_STD {
+            continue;
+        }
+        let (d_lo, d_hi) = forward_range(xi, h as i32, width, opts.min_disp, opts.max_disp)?;
+        if d_int <= d_lo || d_int >= d_hi {
+            return None;
+        }
+        let probe = Probe {
+            left,
+            right,
+            x,
+            y,
+            h,
+            cost: opts.cost,
+            zncc: (opts.cost == Cost::Zncc).then(|| ZnccWindow::new(left, x, y, h, Some(&weights))),
+            weights,
+        };
+        if probe.row(0, d_int - 1, d_int + 1).best != 1 {
+            continue;
+        }
+        let back = BackMatch {
+            xr: xi - d_int,
+            yr: y,
+            y,
+            h,
+            d_lo,
+        };
+        if back.agrees(left, right, d_int, opts) {
+            return Some(w);
+        }
+    }
+    None
+}
+
 /// Integer search over the range at one row offset: costs in order of increasing
 /// disparity (`curve[i]` is disparity `d_lo + i`).
 struct RowSearch {

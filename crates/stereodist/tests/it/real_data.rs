@@ -18,6 +18,9 @@ pub struct PointStats {
     /// Shares of `ok` points within 2 and 3 σ′, σ′ = hypot(σ, the truth's own noise).
     pub within_2sigma: f64,
     pub within_3sigma: f64,
+    /// The note and the absolute error of every `ok` point, to score one kind of
+    /// answer on its own.
+    pub ok_notes: Vec<(String, f64)>,
 }
 
 fn percentile(sorted: &[f64], p: f64) -> f64 {
@@ -127,6 +130,7 @@ fn evaluate_sample(
     // The truth's own noise: KITTI's LiDAR about 0.3 px, Middlebury's about 0.1 px.
     let truth_noise = if spec.starts_with("KITTI:") { 0.3 } else { 0.1 };
     let mut z = Vec::new();
+    let mut ok_notes = Vec::new();
     for (m, &i) in ms.iter().zip(&picks) {
         match statuses.iter_mut().find(|(s, _)| *s == m.status) {
             Some((_, n)) => *n += 1,
@@ -138,6 +142,7 @@ fn evaluate_sample(
         errs_all.push(err);
         if m.status == Status::Ok {
             errs_ok.push(err);
+            ok_notes.push((m.note.clone(), err));
             z.push(err / m.disparity_sigma_px.unwrap_or(0.0).hypot(truth_noise));
             if err > 3.0 {
                 gross_ok += 1;
@@ -156,6 +161,7 @@ fn evaluate_sample(
         statuses,
         within_2sigma: z.iter().filter(|&&z| z <= 2.0).count() as f64 / z.len().max(1) as f64,
         within_3sigma: z.iter().filter(|&&z| z <= 3.0).count() as f64 / z.len().max(1) as f64,
+        ok_notes,
     }
 }
 
@@ -189,11 +195,11 @@ fn motorcycle_points() {
     let spec = dir.join("middlebury/2014Q/Motorcycle");
     let s = evaluate_points(spec.to_str().unwrap(), 300, 1, 128);
     report("motorcycle", &s);
-    // 76.7 % ok, 1.74 % gross, median 0.187 px measured.
-    assert!(s.ok_share >= 0.76, "ok share {}", s.ok_share);
+    // 77.7 % ok, 1.72 % gross, median 0.191 px measured.
+    assert!(s.ok_share >= 0.77, "ok share {}", s.ok_share);
     assert!(s.gross_share_ok <= 0.02, "gross {}", s.gross_share_ok);
     assert!(
-        s.median_abs_err_ok <= 0.19,
+        s.median_abs_err_ok <= 0.195,
         "median {}",
         s.median_abs_err_ok
     );
@@ -229,8 +235,8 @@ fn kitti_points() {
     }
 }
 
-// 55.0 % and 69.7 % ok measured, 3.64 % and 0.48 % gross, medians 0.538 and 0.552 px.
-const KITTI_MIN_OK: f64 = 0.54;
+// 56.0 % and 70.3 % ok measured, 3.57 % and 0.47 % gross, medians 0.542 and 0.552 px.
+const KITTI_MIN_OK: f64 = 0.55;
 const KITTI_MAX_GROSS: f64 = 0.04;
 const KITTI_MAX_MEDIAN: f64 = 0.56;
 
@@ -258,6 +264,43 @@ fn least_textured_points() {
             s.within_3sigma
         );
     }
+}
+
+/// Window matches whose back-match failed at the size the ladder settled on, taken
+/// where the dense map agrees and the value is confirmed both ways at one of the ladder's sizes.
+#[test]
+fn matches_confirmed_both_ways_at_another_size() {
+    let Some(dir) = data_dir() else { return };
+    let kitti = dir.join("kitti/2015/training");
+    let (mut taken, mut near, mut gross) = (0, 0, 0);
+    for spec in [
+        dir.join("middlebury/2014Q/Motorcycle")
+            .display()
+            .to_string(),
+        dir.join("middlebury/2003Q/cones").display().to_string(),
+        format!("KITTI:{}:000001_10", kitti.display()),
+    ] {
+        for s in [
+            evaluate_points(&spec, 300, 1, 128),
+            evaluate_lowtex_points(&spec, 300, 1, 128),
+        ] {
+            for (_, err) in s
+                .ok_notes
+                .iter()
+                .filter(|(n, _)| n.contains("confirmed both ways"))
+            {
+                taken += 1;
+                near += usize::from(*err <= 1.0);
+                gross += usize::from(*err > 3.0);
+            }
+        }
+    }
+    println!("confirmed both ways: {taken} taken, {near} within 1 px, {gross} over 3 px");
+    // 10 taken, 9 within 1 px, none over 3 px measured.
+    assert!(
+        taken >= 9 && near >= 8 && gross == 0,
+        "{taken} {near} {gross}"
+    );
 }
 
 /// The window matcher alone, for the record: what the dense cross-check adds.
