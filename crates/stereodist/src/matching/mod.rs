@@ -452,8 +452,9 @@ pub(crate) fn refine_at(
 /// texture, where `d` is a local minimum of the forward cost curve and the right
 /// window at `x − d` matches back to `p`. Where the window's best failed its
 /// back-match at the size the ladder settled on (or the sizes disagreed), the same
-/// best can still pass at one size; in an occlusion the right window at `x − d` shows the nearer object,
-/// which matches back to where that object is in the left picture, not to `p`.
+/// best can still pass at one size; in an occlusion the right window at `x − d` shows
+/// the nearer object, which matches back to where that object is in the left picture,
+/// not to `p`.
 pub(crate) fn confirms_both_ways(
     left: &GrayImage,
     right: &GrayImage,
@@ -477,16 +478,7 @@ pub(crate) fn confirms_both_ways(
         if d_int <= d_lo || d_int >= d_hi {
             return None;
         }
-        let probe = Probe {
-            left,
-            right,
-            x,
-            y,
-            h,
-            cost: opts.cost,
-            zncc: (opts.cost == Cost::Zncc).then(|| ZnccWindow::new(left, x, y, h, Some(&weights))),
-            weights,
-        };
+        let probe = Probe::new(left, right, x, y, h, opts.cost, weights);
         if probe.row(0, d_int - 1, d_int + 1).best != 1 {
             continue;
         }
@@ -526,7 +518,31 @@ struct Probe<'a> {
     zncc: Option<ZnccWindow>,
 }
 
-impl Probe<'_> {
+impl<'a> Probe<'a> {
+    /// The window of half-side `h` at (`x`, `y`) with its support `weights`, made
+    /// ready for `cost`.
+    fn new(
+        left: &'a GrayImage,
+        right: &'a GrayImage,
+        x: usize,
+        y: usize,
+        h: usize,
+        cost: Cost,
+        weights: Vec<f32>,
+    ) -> Self {
+        let zncc = (cost == Cost::Zncc).then(|| ZnccWindow::new(left, x, y, h, Some(&weights)));
+        Probe {
+            left,
+            right,
+            x,
+            y,
+            h,
+            cost,
+            weights,
+            zncc,
+        }
+    }
+
     /// Costs for disparities `d_lo..=d_hi` with the right window `dy` rows lower.
     fn row(&self, dy: i32, d_lo: i32, d_hi: i32) -> RowSearch {
         // Candidate right centres x − d, i.e. from x − d_hi upward.
@@ -687,17 +703,15 @@ fn match_window(
         .filter(|&dy| yi + dy - hi >= 0 && yi + dy + hi < height)
         .collect();
 
-    let weights = support_weights(left, x, y, h);
-    let probe = Probe {
+    let probe = Probe::new(
         left,
         right,
         x,
         y,
         h,
-        cost: opts.cost,
-        zncc: (opts.cost == Cost::Zncc).then(|| ZnccWindow::new(left, x, y, h, Some(&weights))),
-        weights,
-    };
+        opts.cost,
+        support_weights(left, x, y, h),
+    );
     let texture_std = window_std(left, x, y, h, &probe.weights);
     let mut rs = probe.row(0, d_lo, d_hi);
     if vt > 0 {

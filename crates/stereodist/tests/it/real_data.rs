@@ -269,7 +269,7 @@ fn least_textured_points() {
 /// Window matches whose back-match failed at the size the ladder settled on, taken
 /// where the dense map agrees and the value is confirmed both ways at one of the ladder's sizes.
 #[test]
-fn matches_confirmed_both_ways_at_another_size() {
+fn matches_confirmed_both_ways_by_a_window() {
     let Some(dir) = data_dir() else { return };
     let kitti = dir.join("kitti/2015/training");
     let (mut taken, mut near, mut gross) = (0, 0, 0);
