@@ -449,10 +449,26 @@ pub(super) fn support_weights(img: &GrayImage, x: usize, y: usize, h: usize) -> 
             *o = -(diff + dist);
         }
     }
-    for v in out.iter_mut() {
-        *v = v.exp();
-    }
+    exp_in_place(&mut out);
     out
+}
+
+/// `v ← eᵛ` eight at a time (the tail padded, so that every value goes through the
+/// same approximation): a call to the C library's `expf` per window pixel cost as
+/// much as the rest of the weights together.
+pub(super) fn exp_in_place(values: &mut [f32]) {
+    let mut chunks = values.chunks_exact_mut(8);
+    for c in &mut chunks {
+        let v: [f32; 8] = (*c).try_into().expect("chunks of eight");
+        c.copy_from_slice(&wide::f32x8::from(v).exp().to_array());
+    }
+    let tail = chunks.into_remainder();
+    if !tail.is_empty() {
+        let mut v = [0.0f32; 8];
+        v[..tail.len()].copy_from_slice(tail);
+        let e = wide::f32x8::from(v).exp().to_array();
+        tail.copy_from_slice(&e[..tail.len()]);
+    }
 }
 
 /// 5×5 census bits (24 per pixel) for a `cols`×`rows` block whose top-left pixel is

@@ -1091,7 +1091,9 @@ fn shift_row_tail(
 
 /// [`shift_sums`] four columns at a time in AVX registers, each sum in four partial
 /// sums: scalar, the eleven sums wait on each other's additions and the
-/// interpolation is done twice over.
+/// interpolation is done twice over. A row's last columns are read under a mask
+/// rather than one at a time: every term carries the weight, which the mask makes
+/// zero.
 ///
 /// # Safety
 /// The CPU has AVX2 and FMA.
@@ -1109,17 +1111,18 @@ unsafe fn shift_sums_avx2(
     let cdv = cd.map(|c| _mm256_set1_pd(c));
     let (gv, ov, ngv) = (_mm256_set1_pd(g), _mm256_set1_pd(o), _mm256_set1_pd(-g));
     let mut acc = [_mm256_setzero_pd(); 9];
-    let mut tail = ShiftSums::default();
+    let lanes = _mm256_set_epi64x(3, 2, 1, 0);
     for row in rows {
         let n = row.ks.len();
         assert!(row.left.len() >= n && row.right.len() >= n + 3);
-        let whole = n - n % 4;
         let (kp, lp, rp) = (row.ks.as_ptr(), row.left.as_ptr(), row.right.as_ptr());
         let mut u = 0;
-        while u < whole {
-            let k = _mm256_loadu_pd(kp.add(u));
-            let l = _mm256_loadu_pd(lp.add(u));
-            let p: [__m256d; 4] = std::array::from_fn(|t| _mm256_loadu_pd(rp.add(u + t)));
+        while u < n {
+            // Lanes `u + j < n` are read; the others are zero and read nothing.
+            let mask = _mm256_cmpgt_epi64(_mm256_set1_epi64x((n - u) as i64), lanes);
+            let k = _mm256_maskload_pd(kp.add(u), mask);
+            let l = _mm256_maskload_pd(lp.add(u), mask);
+            let p: [__m256d; 4] = std::array::from_fn(|t| _mm256_maskload_pd(rp.add(u + t), mask));
             let mut rv = _mm256_mul_pd(cvv[0], p[0]);
             let mut rd = _mm256_mul_pd(cdv[0], p[0]);
             for t in 1..4 {
@@ -1140,7 +1143,6 @@ unsafe fn shift_sums_avx2(
             acc[8] = _mm256_fmadd_pd(_mm256_mul_pd(k, res), res, acc[8]);
             u += 4;
         }
-        shift_row_tail(row, whole, cv, cd, g, o, &mut tail);
     }
     let mut t = [0.0f64; 9];
     for (q, v) in acc.iter().enumerate() {
@@ -1149,9 +1151,9 @@ unsafe fn shift_sums_avx2(
         t[q] = lanes.iter().sum();
     }
     ShiftSums {
-        jtr: [t[0] + tail.jtr[0], t[1] + tail.jtr[1], t[2] + tail.jtr[2]],
-        jtj: std::array::from_fn(|q| t[3 + q] + tail.jtj[q]),
-        sse: t[8] + tail.sse,
+        jtr: [t[0], t[1], t[2]],
+        jtj: std::array::from_fn(|q| t[3 + q]),
+        sse: t[8],
     }
 }
 

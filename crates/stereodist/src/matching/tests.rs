@@ -310,3 +310,70 @@ fn paper_method_gives_integer_disparity_by_eq9() {
     let i = (14 - m.curve_min_disp) as usize;
     assert_eq!(argmin(&m.curve), i);
 }
+
+/// The support weights' exponentials agree with the standard library's to a few
+/// units in the last place over every exponent the weights take, tail included.
+#[test]
+fn vectorised_exp_matches_the_library() {
+    for n in [1usize, 7, 8, 9, 961, 1681] {
+        let xs: Vec<f32> = (0..n).map(|i| -40.0 * i as f32 / n as f32).collect();
+        let mut ys = xs.clone();
+        exp_in_place(&mut ys);
+        for (&x, &y) in xs.iter().zip(&ys) {
+            let want = x.exp();
+            assert!(
+                (y - want).abs() <= 4.0 * f32::EPSILON * want,
+                "n {n}: e^{x} = {want}, got {y}"
+            );
+        }
+    }
+}
+
+/// The intensity fit's sums in AVX registers, their last columns read under a mask,
+/// equal the scalar sums for every row length, down to rounding.
+#[test]
+fn shift_sums_match_the_scalar_sums() {
+    let mut g = Lcg(5);
+    let mut val = move |lo: i64, hi: i64| g.range(lo, hi) as f64;
+    for n in 1..=45usize {
+        let rows_data: Vec<(Vec<f64>, Vec<f64>, Vec<f64>)> = (0..3)
+            .map(|_| {
+                (
+                    (0..n).map(|_| val(0, 1000) / 1000.0).collect(),
+                    (0..n).map(|_| val(0, 255)).collect(),
+                    (0..n + 3).map(|_| val(0, 255)).collect(),
+                )
+            })
+            .collect();
+        let rows: Vec<ShiftRow> = rows_data
+            .iter()
+            .map(|(ks, l, r)| ShiftRow {
+                ks,
+                left: l,
+                right: r,
+            })
+            .collect();
+        let (cv, cd) = cubic_taps(0.37);
+        let (gain, offset) = (0.93, 4.5);
+        let fast = shift_sums(&rows, cv, cd, gain, offset);
+        let mut slow = ShiftSums::default();
+        for row in &rows {
+            shift_row_tail(row, 0, cv, cd, gain, offset, &mut slow);
+        }
+        let close = |a: f64, b: f64| (a - b).abs() <= 1e-9 * b.abs().max(1.0);
+        for (a, b) in fast
+            .jtr
+            .iter()
+            .zip(&slow.jtr)
+            .chain(fast.jtj.iter().zip(&slow.jtj))
+        {
+            assert!(close(*a, *b), "n {n}: {a} vs {b}");
+        }
+        assert!(
+            close(fast.sse, slow.sse),
+            "n {n}: {} vs {}",
+            fast.sse,
+            slow.sse
+        );
+    }
+}
