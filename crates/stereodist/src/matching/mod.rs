@@ -1004,9 +1004,9 @@ pub(crate) fn cubic_taps(t: f64) -> ([f64; 4], [f64; 4]) {
 /// The weights' sum and the window's weighted sum of squared deviations of `block`
 /// (its grey levels, row by row; floored at 1e-9), which do not change between
 /// [`fit_shift`]'s iterations.
-fn left_moments(block: &[f64], weights: &[f64]) -> (f64, f64) {
+fn left_moments(block: &[f32], weights: &[f32]) -> (f64, f64) {
     let [total, sl, sl2] = lane_sums(block.len().min(weights.len()), |i| {
-        let (k, l) = (weights[i], block[i]);
+        let (k, l) = (weights[i] as f64, block[i] as f64);
         [k, k * l, k * l * l]
     });
     (total, (sl2 - sl * sl / total).max(1e-9))
@@ -1046,12 +1046,12 @@ impl ShiftSums {
 
 /// One window row of [`fit_shift`]: its weights and left grey levels, and the right
 /// row from one sample before the first tap (`right[u..u + 4]` are the cubic's four
-/// samples for window column `u`). In `f64`, converted once per fit rather than at
-/// every step: the conversions cost as much as the arithmetic.
+/// samples for window column `u`). The grey levels are relative to the left window's
+/// mean ([`FitView`]), so that the sums keep their precision in `f32`.
 struct ShiftRow<'a> {
-    ks: &'a [f64],
-    left: &'a [f64],
-    right: &'a [f64],
+    ks: &'a [f32],
+    left: &'a [f32],
+    right: &'a [f32],
 }
 
 /// Adds every row's samples to the sums, the right picture interpolated with the
@@ -1082,18 +1082,20 @@ fn shift_row_tail(
 ) {
     for u in from..row.ks.len() {
         let p = &row.right[u..u + 4];
-        let (p0, p1, p2, p3) = (p[0], p[1], p[2], p[3]);
+        let (p0, p1, p2, p3) = (p[0] as f64, p[1] as f64, p[2] as f64, p[3] as f64);
         let rv = cv[0] * p0 + cv[1] * p1 + cv[2] * p2 + cv[3] * p3;
         let rd = cd[0] * p0 + cd[1] * p1 + cd[2] * p2 + cd[3] * p3;
-        s.add(row.ks[u], row.left[u], rv, rd, g, o);
+        s.add(row.ks[u] as f64, row.left[u] as f64, rv, rd, g, o);
     }
 }
 
-/// [`shift_sums`] four columns at a time in AVX registers, each sum in four partial
-/// sums: scalar, the eleven sums wait on each other's additions and the
-/// interpolation is done twice over. A row's last columns are read under a mask
-/// rather than one at a time: every term carries the weight, which the mask makes
-/// zero.
+/// [`shift_sums`] eight columns at a time in AVX registers: scalar, the eleven sums
+/// wait on each other's additions and the interpolation is done twice over. In `f32`,
+/// each lane sums a window's 120 or so samples of one column class, which costs
+/// nothing in precision worth having (the levels are centred, the step's threshold is
+/// 2·10⁻³ px) and does twice the samples per instruction of `f64`. A row's last
+/// columns are read under a mask rather than one at a time: every term carries the
+/// weight, which the mask makes zero.
 ///
 /// # Safety
 /// The CPU has AVX2 and FMA.
@@ -1107,11 +1109,15 @@ unsafe fn shift_sums_avx2(
     o: f64,
 ) -> ShiftSums {
     use std::arch::x86_64::*;
-    let cvv = cv.map(|c| _mm256_set1_pd(c));
-    let cdv = cd.map(|c| _mm256_set1_pd(c));
-    let (gv, ov, ngv) = (_mm256_set1_pd(g), _mm256_set1_pd(o), _mm256_set1_pd(-g));
-    let mut acc = [_mm256_setzero_pd(); 9];
-    let lanes = _mm256_set_epi64x(3, 2, 1, 0);
+    let cvv = cv.map(|c| _mm256_set1_ps(c as f32));
+    let cdv = cd.map(|c| _mm256_set1_ps(c as f32));
+    let (gv, ov, ngv) = (
+        _mm256_set1_ps(g as f32),
+        _mm256_set1_ps(o as f32),
+        _mm256_set1_ps(-g as f32),
+    );
+    let mut acc = [_mm256_setzero_ps(); 9];
+    let lanes = _mm256_set_epi32(7, 6, 5, 4, 3, 2, 1, 0);
     for row in rows {
         let n = row.ks.len();
         assert!(row.left.len() >= n && row.right.len() >= n + 3);
@@ -1119,36 +1125,36 @@ unsafe fn shift_sums_avx2(
         let mut u = 0;
         while u < n {
             // Lanes `u + j < n` are read; the others are zero and read nothing.
-            let mask = _mm256_cmpgt_epi64(_mm256_set1_epi64x((n - u) as i64), lanes);
-            let k = _mm256_maskload_pd(kp.add(u), mask);
-            let l = _mm256_maskload_pd(lp.add(u), mask);
-            let p: [__m256d; 4] = std::array::from_fn(|t| _mm256_maskload_pd(rp.add(u + t), mask));
-            let mut rv = _mm256_mul_pd(cvv[0], p[0]);
-            let mut rd = _mm256_mul_pd(cdv[0], p[0]);
+            let mask = _mm256_cmpgt_epi32(_mm256_set1_epi32((n - u) as i32), lanes);
+            let k = _mm256_maskload_ps(kp.add(u), mask);
+            let l = _mm256_maskload_ps(lp.add(u), mask);
+            let p: [__m256; 4] = std::array::from_fn(|t| _mm256_maskload_ps(rp.add(u + t), mask));
+            let mut rv = _mm256_mul_ps(cvv[0], p[0]);
+            let mut rd = _mm256_mul_ps(cdv[0], p[0]);
             for t in 1..4 {
-                rv = _mm256_fmadd_pd(cvv[t], p[t], rv);
-                rd = _mm256_fmadd_pd(cdv[t], p[t], rd);
+                rv = _mm256_fmadd_ps(cvv[t], p[t], rv);
+                rd = _mm256_fmadd_ps(cdv[t], p[t], rd);
             }
-            let res = _mm256_sub_pd(l, _mm256_fmadd_pd(gv, rv, ov));
-            let j0 = _mm256_mul_pd(ngv, rd);
-            let (kj0, krv) = (_mm256_mul_pd(k, j0), _mm256_mul_pd(k, rv));
-            acc[0] = _mm256_fmadd_pd(kj0, res, acc[0]);
-            acc[1] = _mm256_fmadd_pd(krv, res, acc[1]);
-            acc[2] = _mm256_fmadd_pd(k, res, acc[2]);
-            acc[3] = _mm256_fmadd_pd(kj0, j0, acc[3]);
-            acc[4] = _mm256_fmadd_pd(kj0, rv, acc[4]);
-            acc[5] = _mm256_add_pd(acc[5], kj0);
-            acc[6] = _mm256_fmadd_pd(krv, rv, acc[6]);
-            acc[7] = _mm256_add_pd(acc[7], krv);
-            acc[8] = _mm256_fmadd_pd(_mm256_mul_pd(k, res), res, acc[8]);
-            u += 4;
+            let res = _mm256_sub_ps(l, _mm256_fmadd_ps(gv, rv, ov));
+            let j0 = _mm256_mul_ps(ngv, rd);
+            let (kj0, krv) = (_mm256_mul_ps(k, j0), _mm256_mul_ps(k, rv));
+            acc[0] = _mm256_fmadd_ps(kj0, res, acc[0]);
+            acc[1] = _mm256_fmadd_ps(krv, res, acc[1]);
+            acc[2] = _mm256_fmadd_ps(k, res, acc[2]);
+            acc[3] = _mm256_fmadd_ps(kj0, j0, acc[3]);
+            acc[4] = _mm256_fmadd_ps(kj0, rv, acc[4]);
+            acc[5] = _mm256_add_ps(acc[5], kj0);
+            acc[6] = _mm256_fmadd_ps(krv, rv, acc[6]);
+            acc[7] = _mm256_add_ps(acc[7], krv);
+            acc[8] = _mm256_fmadd_ps(_mm256_mul_ps(k, res), res, acc[8]);
+            u += 8;
         }
     }
     let mut t = [0.0f64; 9];
     for (q, v) in acc.iter().enumerate() {
-        let mut lanes = [0.0f64; 4];
-        _mm256_storeu_pd(lanes.as_mut_ptr(), *v);
-        t[q] = lanes.iter().sum();
+        let mut lanes = [0.0f32; 8];
+        _mm256_storeu_ps(lanes.as_mut_ptr(), *v);
+        t[q] = lanes.iter().map(|&x| x as f64).sum();
     }
     ShiftSums {
         jtr: [t[0], t[1], t[2]],
@@ -1181,12 +1187,13 @@ fn fit_shift(
     FitView::new(left, right, x, y, yr, h, d0, FIT_MOVE_PX)?.fit(x, h, d0, weights)
 }
 
-/// The `bw`×`bh` px of `img` from column `x0`, rows centred on `yc` (all inside).
-fn block(img: &GrayImage, x0: usize, yc: usize, bw: usize, bh: usize) -> Vec<f64> {
+/// The `bw`×`bh` px of `img` from column `x0`, rows centred on `yc` (all inside),
+/// less `level`.
+fn block(img: &GrayImage, x0: usize, yc: usize, bw: usize, bh: usize, level: f32) -> Vec<f32> {
     let y0 = yc - bh / 2;
     let mut out = Vec::with_capacity(bw * bh);
     for y in y0..y0 + bh {
-        out.extend(img.row(y)[x0..x0 + bw].iter().map(|&v| v as f64));
+        out.extend(img.row(y)[x0..x0 + bw].iter().map(|&v| v - level));
     }
     out
 }
@@ -1197,10 +1204,12 @@ const FIT_MOVE_PX: f64 = 2.5;
 
 /// What [`fit_shift`] looks at, copied out of the pictures: the window on the left,
 /// and on the right the window's rows over the columns the cubic reaches for
-/// disparities within `span` of a centre. Made once for fits from several starts.
+/// disparities within `span` of a centre, both less the left window's mean (the
+/// model's offset takes the difference up, and small levels keep the `f32` sums
+/// exact enough). Made once for fits from several starts.
 struct FitView {
-    left: Vec<f64>,
-    right: Vec<f64>,
+    left: Vec<f32>,
+    right: Vec<f32>,
     /// First column of `right` in the picture, and its width.
     rx0: usize,
     rw: usize,
@@ -1231,9 +1240,12 @@ impl FitView {
         }
         let rx0 = (xs0 - hi - span).floor() as usize - 1;
         let rw = (xs0 + hi + span).floor() as usize + 3 - rx0;
+        let lblock = block(left, x - h, y, w, w, 0.0);
+        let [sum] = lane_sums(lblock.len(), |i| [lblock[i] as f64]);
+        let level = (sum / lblock.len() as f64) as f32;
         Some(FitView {
-            left: block(left, x - h, y, w, w),
-            right: block(right, rx0, yr, rw, w),
+            left: lblock.iter().map(|&v| v - level).collect(),
+            right: block(right, rx0, yr, rw, w, level),
             rx0,
             rw,
         })
@@ -1247,11 +1259,10 @@ impl FitView {
         let hi = h as f64;
         let w = 2 * h + 1;
         let (lblock, rblock, rx0, rw) = (&self.left, &self.right, self.rx0, self.rw);
-        let weights: Vec<f64> = weights.iter().map(|&k| k as f64).collect();
         let mut theta = [d0, 1.0, 0.0];
         let xs0 = x as f64 - d0;
         const MOVE: f64 = FIT_MOVE_PX;
-        let (total, sst) = left_moments(lblock, &weights);
+        let (total, sst) = left_moments(lblock, weights);
         let mut last = None;
         for it in 0..6 {
             let [d, g, o] = theta;

@@ -329,19 +329,20 @@ fn vectorised_exp_matches_the_library() {
     }
 }
 
-/// The intensity fit's sums in AVX registers, their last columns read under a mask,
-/// equal the scalar sums for every row length, down to rounding.
+/// The intensity fit's sums in AVX registers (`f32`, the last columns of a row read
+/// under a mask) equal the scalar `f64` sums for every row length to the precision
+/// the fit needs.
 #[test]
 fn shift_sums_match_the_scalar_sums() {
     let mut g = Lcg(5);
-    let mut val = move |lo: i64, hi: i64| g.range(lo, hi) as f64;
+    let mut val = move |lo: i64, hi: i64| g.range(lo, hi) as f32;
     for n in 1..=45usize {
-        let rows_data: Vec<(Vec<f64>, Vec<f64>, Vec<f64>)> = (0..3)
+        let rows_data: Vec<(Vec<f32>, Vec<f32>, Vec<f32>)> = (0..3)
             .map(|_| {
                 (
                     (0..n).map(|_| val(0, 1000) / 1000.0).collect(),
-                    (0..n).map(|_| val(0, 255)).collect(),
-                    (0..n + 3).map(|_| val(0, 255)).collect(),
+                    (0..n).map(|_| val(-100, 100)).collect(),
+                    (0..n + 3).map(|_| val(-100, 100)).collect(),
                 )
             })
             .collect();
@@ -360,7 +361,14 @@ fn shift_sums_match_the_scalar_sums() {
         for row in &rows {
             shift_row_tail(row, 0, cv, cd, gain, offset, &mut slow);
         }
-        let close = |a: f64, b: f64| (a - b).abs() <= 1e-9 * b.abs().max(1.0);
+        // Sums near zero are differences of large terms: the error is judged against
+        // the largest sum, the scale of the normal equations.
+        let scale = slow
+            .jtr
+            .iter()
+            .chain(&slow.jtj)
+            .fold(slow.sse, |m, v| m.max(v.abs()));
+        let close = |a: f64, b: f64| (a - b).abs() <= 1e-6 * scale;
         for (a, b) in fast
             .jtr
             .iter()
