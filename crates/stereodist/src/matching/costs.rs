@@ -159,12 +159,11 @@ pub(super) fn zncc_strip(
     // The strip, relative to the patch mean, padded so that every block of candidates
     // (up to 32) can be read as a whole.
     let stride = span + 32;
-    let mut strip = vec![0.0f32; w * stride];
+    let mut strip = Vec::with_capacity(w * stride);
     for r in 0..w {
         let src = &b.row(yb + r - h)[xb0 - h..xb0 - h + span];
-        for (t, &v) in strip[r * stride..].iter_mut().zip(src) {
-            *t = v - mean as f32;
-        }
+        strip.extend(src.iter().map(|&v| v - mean as f32));
+        strip.resize((r + 1) * stride, 0.0);
     }
     let mut sb = vec![0.0f32; n];
     let mut sbb = vec![0.0f32; n];
@@ -437,15 +436,16 @@ pub(super) fn support_weights(img: &GrayImage, x: usize, y: usize, h: usize) -> 
         }
     }
     centre /= count;
-    let gamma_p = (h as f32).max(1.0);
+    let per_px = 1.0 / (h as f32).max(1.0);
+    let per_grey = 1.0 / limits::GAMMA_GREY;
     let mut out = vec![0.0f32; w * w];
     // The exponents first, in loops the compiler can vectorise, then the exponentials.
     for (r, dst) in out.chunks_exact_mut(w).enumerate() {
         let row = &img.row(y + r - h)[x - h..=x + h];
         let dr = (r as f32 - h as f32).powi(2);
         for (c, (o, &v)) in dst.iter_mut().zip(row).enumerate() {
-            let dist = ((dr + (c as f32 - h as f32).powi(2)).sqrt()) / gamma_p;
-            let diff = (v - centre).abs() / limits::GAMMA_GREY;
+            let dist = (dr + (c as f32 - h as f32).powi(2)).sqrt() * per_px;
+            let diff = (v - centre).abs() * per_grey;
             *o = -(diff + dist);
         }
     }
