@@ -1091,11 +1091,12 @@ fn shift_row_tail(
 
 /// [`shift_sums`] eight columns at a time in AVX registers: scalar, the eleven sums
 /// wait on each other's additions and the interpolation is done twice over. In `f32`,
-/// each lane sums a window's 120 or so samples of one column class, which costs
-/// nothing in precision worth having (the levels are centred, the step's threshold is
-/// 2·10⁻³ px) and does twice the samples per instruction of `f64`. A row's last
-/// columns are read under a mask rather than one at a time: every term carries the
-/// weight, which the mask makes zero.
+/// twice the samples per instruction of `f64`: each lane sums an eighth of the window
+/// (120 samples at 31 px) of grey levels centred on the left window's mean, and on the
+/// 4,800 seeded truth points of the real cases no status changed and no `ok`
+/// disparity moved by more than 10⁻³ px, against a step threshold of 2·10⁻³ px. A
+/// row's last columns are read under a mask rather than one at a time: every term
+/// carries the weight, which the mask makes zero.
 ///
 /// # Safety
 /// The CPU has AVX2 and FMA.
