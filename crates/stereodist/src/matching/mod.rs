@@ -14,10 +14,12 @@ use serde::Serialize;
 
 mod costs;
 mod paper;
+mod slant;
 pub(crate) mod support;
 use costs::*;
 pub use paper::match_paper;
 use paper::*;
+pub(crate) use slant::fit_slanted;
 pub use support::match_box;
 mod status;
 pub use status::Status;

@@ -195,11 +195,12 @@ fn motorcycle_points() {
     let spec = dir.join("middlebury/2014Q/Motorcycle");
     let s = evaluate_points(spec.to_str().unwrap(), 300, 1, 128);
     report("motorcycle", &s);
-    // 77.7 % ok, 1.72 % gross, median 0.191 px measured.
+    // 77.7 % ok, 1.72 % gross, median 0.161 px measured (0.191 px before answers on
+    // tilted surfaces were refined by the slanted fit).
     assert!(s.ok_share >= 0.77, "ok share {}", s.ok_share);
     assert!(s.gross_share_ok <= 0.02, "gross {}", s.gross_share_ok);
     assert!(
-        s.median_abs_err_ok <= 0.195,
+        s.median_abs_err_ok <= 0.17,
         "median {}",
         s.median_abs_err_ok
     );
@@ -235,10 +236,11 @@ fn kitti_points() {
     }
 }
 
-// 56.0 % and 70.3 % ok measured, 3.57 % and 0.47 % gross, medians 0.542 and 0.552 px.
+// 56.0 % and 70.3 % ok measured, 3.57 % and 0.47 % gross, medians 0.500 and 0.494 px
+// (0.542 and 0.552 px before the slanted fit).
 const KITTI_MIN_OK: f64 = 0.55;
 const KITTI_MAX_GROSS: f64 = 0.04;
-const KITTI_MAX_MEDIAN: f64 = 0.56;
+const KITTI_MAX_MEDIAN: f64 = 0.51;
 
 /// The least textured fifth of the truth pixels (walls, wood, a dark sweater), where
 /// windows alone say `low_texture`: a window too plain to trust alone confirms a
@@ -264,6 +266,42 @@ fn least_textured_points() {
             s.within_3sigma
         );
     }
+}
+
+/// `ok` answers on tilted surfaces (Wood2's slanted planks, KITTI's road) refined by
+/// the slanted fit: the least textured fifth of Wood2 and the random sample of KITTI
+/// 000001, where the fronto-parallel window fit settles the farthest off.
+#[test]
+fn tilted_surfaces_refined_on_real_points() {
+    let Some(dir) = data_dir() else { return };
+    let kitti = dir.join("kitti/2015/training");
+    let wood = dir.join("middlebury/2005-2006H/Wood2");
+    let wood = evaluate_lowtex_points(wood.to_str().unwrap(), 300, 1, 128);
+    let road = evaluate_points(&format!("KITTI:{}:000001_10", kitti.display()), 300, 1, 128);
+    let tilted = |s: &PointStats| {
+        s.ok_notes
+            .iter()
+            .filter(|(n, _)| n.contains("tilted"))
+            .count()
+    };
+    for (name, s) in [("Wood2 least textured", &wood), ("KITTI 000001", &road)] {
+        println!(
+            "{name}: {} tilted of {} ok, median {:.3} px",
+            tilted(s),
+            s.ok_notes.len(),
+            s.median_abs_err_ok
+        );
+    }
+    // Measured: Wood2 0.206 px with 213 of 258 refined, KITTI 0.494 px with 135 of
+    // 211; without the refinement 0.268 and 0.552 px.
+    assert!(tilted(&wood) >= 200 && tilted(&road) >= 125);
+    assert!(
+        wood.median_abs_err_ok <= 0.215,
+        "{}",
+        wood.median_abs_err_ok
+    );
+    assert!(road.median_abs_err_ok <= 0.51, "{}", road.median_abs_err_ok);
+    assert!(wood.gross_share_ok <= 0.005 && road.gross_share_ok <= KITTI_MAX_GROSS);
 }
 
 /// Window matches whose back-match failed at the size the ladder settled on, taken
