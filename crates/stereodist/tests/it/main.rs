@@ -19,3 +19,4 @@ mod render;
 mod stereo_calib;
 mod stereo_photo;
 mod targets;
+mod tilted;

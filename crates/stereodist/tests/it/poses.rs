@@ -3,14 +3,12 @@
 //! really turned (the rays move, nothing is resampled), then measured through the
 //! prepared pair as `stereodist measure` does: plain, `--convergence`, `--align`.
 
-use image::codecs::jpeg::JpegEncoder;
-use image::ExtendedColorType;
-use std::path::Path;
+use crate::common::{blur, jpeg};
 use stereodist::prepare::prepare_loaded;
 use stereodist::tooling::{render_right, render_view, BoardKind, RenderOptions, TargetScene};
 use stereodist::{
-    decode_gray, AlignOptions, Angle, FocalSpec, GrayImage, LeftPx, Length, LoadedPair,
-    MeasureOptions, RigSpec, Status,
+    AlignOptions, Angle, FocalSpec, GrayImage, LeftPx, Length, LoadedPair, MeasureOptions, RigSpec,
+    Status,
 };
 
 /// How the rig is turned, and how it is corrected.
@@ -46,47 +44,6 @@ struct Case {
     limit_pct: f64,
     /// The fewest boards of six that must be `ok`: just under what was measured.
     min_ok: usize,
-}
-
-/// A separable Gaussian blur, edges clamped.
-fn blur(img: &GrayImage, sigma: f64) -> GrayImage {
-    if sigma <= 0.0 {
-        return img.clone();
-    }
-    let r = (3.0 * sigma).ceil() as isize;
-    let k: Vec<f32> = (-r..=r)
-        .map(|i| (-(i * i) as f64 / (2.0 * sigma * sigma)).exp() as f32)
-        .collect();
-    let sum: f32 = k.iter().sum();
-    let (w, h) = (img.width() as isize, img.height() as isize);
-    let pass = |src: &GrayImage, dx: isize, dy: isize| {
-        GrayImage::from_fn(w as usize, h as usize, |x, y| {
-            let mut acc = 0.0;
-            for (j, kv) in k.iter().enumerate() {
-                let o = j as isize - r;
-                let xx = (x as isize + o * dx).clamp(0, w - 1) as usize;
-                let yy = (y as isize + o * dy).clamp(0, h - 1) as usize;
-                acc += kv * src.get(xx, yy);
-            }
-            acc / sum
-        })
-    };
-    pass(&pass(img, 1, 0), 0, 1)
-}
-
-/// The picture saved as a JPEG of quality `q` and decoded again by the library.
-fn jpeg(img: &GrayImage, q: u8) -> GrayImage {
-    let luma = img.to_luma8();
-    let mut bytes = Vec::new();
-    JpegEncoder::new_with_quality(&mut bytes, q)
-        .encode(
-            luma.as_raw(),
-            luma.width(),
-            luma.height(),
-            ExtendedColorType::L8,
-        )
-        .unwrap();
-    decode_gray(&bytes, Path::new("pose.jpg")).unwrap()
 }
 
 /// Each board's true depth and the reading at its centre, as clicked in the left
