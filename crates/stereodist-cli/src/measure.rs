@@ -287,8 +287,14 @@ pub struct MeasureArgs {
     /// Estimate the right picture's vertical offset, roll and scale from matched corners
     /// and correct them before matching: for pairs without a calibration, e.g. taken
     /// hand-held one after the other. What was found is printed on stderr.
-    #[arg(long)]
+    #[arg(long, conflicts_with = "keep_rows")]
     pub align: bool,
+    /// Match in the right picture as given. By default, when the corners matched over
+    /// the pair show its rows 0.2 px or more above or below the left picture's (as
+    /// calibrated and dataset pairs often keep), the right picture is shifted by that
+    /// much before matching, and stderr says so.
+    #[arg(long)]
+    pub keep_rows: bool,
     #[command(flatten)]
     pub camera: CameraArgs,
     #[command(flatten)]
@@ -549,6 +555,16 @@ pub fn run(a: MeasureArgs) -> Result<()> {
         eprintln!("align: {}", found.summary());
         for w in found.warnings() {
             eprintln!("warning: --align: {w}");
+        }
+    } else if !a.keep_rows && a.matching.method != Method::Paper {
+        // An estimate that fails (too few corners) leaves the pair as it is: the rows
+        // are then as good as anything here can tell.
+        if let Ok((found, true)) = pair.align_rows(&align_options(&a.matching)) {
+            eprintln!(
+                "rows: the right picture's rows sat {:+.2} px off the left's; corrected \
+                 (--keep-rows matches them as given)",
+                found.dy_px
+            );
         }
     }
     for w in stereodist::calib::plausible::rig_warnings(pair.rig()) {

@@ -23,6 +23,11 @@ use crate::rectify::{rectify_convergence, Rectification};
 use crate::units::Length;
 use std::path::{Path, PathBuf};
 
+/// The least vertical offset between the rows of the two pictures, px, that
+/// [`PreparedPair::align_rows`] corrects: the corner matches scatter by about 0.2 px, and
+/// a smaller correction did not pay for resampling the right picture.
+pub const ROW_OFFSET_MIN_PX: f64 = 0.2;
+
 /// Where the two views come from.
 #[derive(Debug, Clone)]
 pub enum StereoInput {
@@ -401,6 +406,39 @@ impl PreparedPair {
             self.notes.push(format!("warning: {w}"));
         }
         Ok(&self.aligned.insert((a, corrected)).0)
+    }
+
+    /// Corrects the right picture's vertical offset when the corners matched over the
+    /// pair show one of at least [`ROW_OFFSET_MIN_PX`], and leaves the pair as it is
+    /// otherwise; returns what was found and whether it was corrected.
+    ///
+    /// Rectified pairs, from a calibration or a dataset, often keep a fraction of a pixel
+    /// between their rows: 0.3 px on Middlebury's Motorcycle, 0.2 and 0.4 px on the two
+    /// KITTI frames. The window fit then matches oblique detail a little to the side.
+    /// Only the offset is corrected, by resampling the right picture's columns: a roll
+    /// or scale this small is not estimated well enough to pay for moving the columns
+    /// too. Below the threshold the resampling costs more than it gains (on Reindeer,
+    /// 0.1 px, it raised the gross errors), and an estimate with any warning (see
+    /// [`Alignment::warnings`]) is not used.
+    pub fn align_rows(&mut self, opts: &AlignOptions) -> Result<(Alignment, bool)> {
+        self.aligned = None;
+        let (l, r) = self.matching_pictures();
+        let found = estimate_alignment(l, r, opts)?;
+        if found.dy_px.abs() < ROW_OFFSET_MIN_PX || !found.warnings().is_empty() {
+            return Ok((found, false));
+        }
+        let rows = Alignment {
+            roll_deg: 0.0,
+            scale: 1.0,
+            ..found.clone()
+        };
+        let corrected = rows.warp_right(r);
+        self.notes.push(format!(
+            "right picture aligned: its rows sat {:+.2} px off, corrected",
+            found.dy_px
+        ));
+        self.aligned = Some((rows, corrected));
+        Ok((found, true))
     }
 
     /// A position in the right matching picture, in the right picture as given.

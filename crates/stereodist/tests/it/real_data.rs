@@ -2,9 +2,11 @@
 //! truth pixels, with the figures printed for the closing notes.
 
 use crate::common::{data_dir, Rng};
+use stereodist::prepare::prepare_loaded;
 use stereodist::tooling::load_case;
 use stereodist::{
-    measure_points, CameraSource, FocalSpec, LeftPx, Length, MeasureOptions, Method, Rig, Status,
+    measure_points, AlignOptions, CameraSource, FocalSpec, LeftPx, Length, LoadedPair,
+    MeasureOptions, Method, Rig, RigSpec, Status,
 };
 
 pub struct PointStats {
@@ -21,6 +23,9 @@ pub struct PointStats {
     /// The note and the absolute error of every `ok` point, to score one kind of
     /// answer on its own.
     pub ok_notes: Vec<(String, f64)>,
+    /// The rows' offset `PreparedPair::align_rows` corrected, px (`None`: left as is or
+    /// not asked for).
+    pub rows_corrected_px: Option<f64>,
 }
 
 fn percentile(sorted: &[f64], p: f64) -> f64 {
@@ -48,7 +53,15 @@ pub fn evaluate_points_with(
     max_disp: usize,
     opts: &MeasureOptions,
 ) -> PointStats {
-    evaluate_sample(spec, count, seed, max_disp, opts, false)
+    evaluate_sample(spec, count, seed, max_disp, opts, false, false)
+}
+
+/// [`evaluate_points`] through a prepared pair whose rows
+/// `PreparedPair::align_rows` may correct, as `stereodist measure` does by default.
+pub fn evaluate_points_rows(spec: &str, count: usize, seed: u64, max_disp: usize) -> PointStats {
+    let mut opts = MeasureOptions::default();
+    opts.matching.max_disp = max_disp as i32;
+    evaluate_sample(spec, count, seed, max_disp, &opts, false, true)
 }
 
 /// [`evaluate_points`] on the least textured fifth of the candidates (by the grey
@@ -57,7 +70,7 @@ pub fn evaluate_points_with(
 pub fn evaluate_lowtex_points(spec: &str, count: usize, seed: u64, max_disp: usize) -> PointStats {
     let mut opts = MeasureOptions::default();
     opts.matching.max_disp = max_disp as i32;
-    evaluate_sample(spec, count, seed, max_disp, &opts, true)
+    evaluate_sample(spec, count, seed, max_disp, &opts, true, false)
 }
 
 fn evaluate_sample(
@@ -67,6 +80,7 @@ fn evaluate_sample(
     max_disp: usize,
     opts: &MeasureOptions,
     lowtex: bool,
+    align_rows: bool,
 ) -> PointStats {
     let case = load_case(spec).unwrap_or_else(|e| panic!("{spec}: {e}"));
     let (w, h) = (case.width, case.height);
@@ -122,7 +136,33 @@ fn evaluate_sample(
         CameraSource("test".into()),
     )
     .unwrap();
-    let ms = measure_points(&case.left, &case.right, &rig, &points, opts).unwrap();
+    let (ms, rows_corrected_px) = if align_rows {
+        let loaded = LoadedPair {
+            left: case.left.clone(),
+            right: case.right.clone(),
+            left_bytes: Vec::new(),
+            right_bytes: Vec::new(),
+        };
+        let rig_spec = RigSpec {
+            baseline: Some(Length::from_m(0.1)),
+            focal: Some(FocalSpec::Pixels(1000.0)),
+            focal_flag: Some("--focal-px".into()),
+            ..RigSpec::default()
+        };
+        let mut pair = prepare_loaded(spec.into(), loaded, &rig_spec, Vec::new()).unwrap();
+        let align = AlignOptions {
+            disparity: Some((0, max_disp as i32)),
+            ..AlignOptions::default()
+        };
+        let (found, applied) = pair.align_rows(&align).unwrap();
+        (
+            pair.measure(&points, opts).unwrap(),
+            applied.then_some(found.dy_px),
+        )
+    } else {
+        let ms = measure_points(&case.left, &case.right, &rig, &points, opts).unwrap();
+        (ms, None)
+    };
     let mut errs_ok = Vec::new();
     let mut errs_all = Vec::new();
     let mut gross_ok = 0;
@@ -162,6 +202,7 @@ fn evaluate_sample(
         within_2sigma: z.iter().filter(|&&z| z <= 2.0).count() as f64 / z.len().max(1) as f64,
         within_3sigma: z.iter().filter(|&&z| z <= 3.0).count() as f64 / z.len().max(1) as f64,
         ok_notes,
+        rows_corrected_px,
     }
 }
 
@@ -302,6 +343,70 @@ fn tilted_surfaces_refined_on_real_points() {
     );
     assert!(road.median_abs_err_ok <= 0.51, "{}", road.median_abs_err_ok);
     assert!(wood.gross_share_ok <= 0.005 && road.gross_share_ok <= KITTI_MAX_GROSS);
+}
+
+/// Rows a fraction of a pixel apart, corrected before matching: Motorcycle's and the
+/// KITTI frames' rows sit 0.2–0.4 px off, Reindeer's less, which is left as it is.
+#[test]
+fn rows_aligned_on_real_pairs() {
+    let Some(dir) = data_dir() else { return };
+    let kitti = dir.join("kitti/2015/training");
+    // Measured (seed 1), as given -> rows corrected: Motorcycle -0.26 px, ok 77.7 ->
+    // 79.0 %, gross 1.72 -> 0.84 %, median 0.161 -> 0.114 px; KITTI 000000 0.23 px,
+    // 56.0 -> 57.7 %, 3.57 -> 0.58 %, 0.500 -> 0.507 px; KITTI 000001 0.38 px, 70.3 ->
+    // 77.3 %, 0.47 -> 0 %, 0.494 -> 0.455 px. Limits: median, gross, ok share.
+    for (spec, max_median, max_gross, min_ok) in [
+        (
+            dir.join("middlebury/2014Q/Motorcycle")
+                .display()
+                .to_string(),
+            0.125,
+            0.012,
+            0.78,
+        ),
+        (
+            format!("KITTI:{}:000000_10", kitti.display()),
+            0.52,
+            0.01,
+            0.57,
+        ),
+        (
+            format!("KITTI:{}:000001_10", kitti.display()),
+            0.47,
+            0.005,
+            0.76,
+        ),
+    ] {
+        let plain = evaluate_points(&spec, 300, 1, 128);
+        let rows = evaluate_points_rows(&spec, 300, 1, 128);
+        println!(
+            "{spec}: rows {:?} px; ok {:.3} -> {:.3}, gross {:.4} -> {:.4}, median {:.3} -> {:.3} px",
+            rows.rows_corrected_px,
+            plain.ok_share,
+            rows.ok_share,
+            plain.gross_share_ok,
+            rows.gross_share_ok,
+            plain.median_abs_err_ok,
+            rows.median_abs_err_ok
+        );
+        let dy = rows.rows_corrected_px.expect("rows corrected");
+        assert!((0.2..0.5).contains(&dy.abs()), "{spec}: {dy} px");
+        assert!(rows.median_abs_err_ok <= max_median, "{spec}");
+        assert!(rows.gross_share_ok <= max_gross, "{spec}");
+        assert!(rows.ok_share >= min_ok, "{spec}");
+        // Each pair gains on the median or the gross share.
+        assert!(
+            rows.median_abs_err_ok < plain.median_abs_err_ok - 0.03
+                || rows.gross_share_ok < plain.gross_share_ok - 0.02,
+            "{spec}"
+        );
+    }
+    let reindeer = dir.join("middlebury/2005-2006H/Reindeer");
+    let r = evaluate_points_rows(reindeer.to_str().unwrap(), 50, 1, 128);
+    assert_eq!(
+        r.rows_corrected_px, None,
+        "Reindeer's rows are left as they are"
+    );
 }
 
 /// Window matches whose back-match failed at the size the ladder settled on, taken
