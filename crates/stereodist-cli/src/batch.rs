@@ -58,6 +58,7 @@ const FIELDS: &[&str] = &[
     "calib",
     "convergence",
     "align",
+    "keep_rows",
     "min_disp",
     "max_disp",
     "method",
@@ -104,8 +105,12 @@ pub struct BatchArgs {
     #[command(flatten)]
     pub camera: CameraArgs,
     /// Align the right picture of every item (see `measure --align`).
-    #[arg(long)]
+    #[arg(long, conflicts_with = "keep_rows")]
     pub align: bool,
+    /// Match every item's pictures as given, without correcting rows a fraction of a
+    /// pixel apart (see `measure --keep-rows`).
+    #[arg(long)]
+    pub keep_rows: bool,
     /// Point method for every item: auto (default), window or paper.
     #[arg(long)]
     pub method: Option<Method>,
@@ -150,6 +155,7 @@ struct Job {
     left_name: PathBuf,
     camera: CameraArgs,
     align: bool,
+    keep_rows: bool,
     matching: MatchArgs,
     points: Vec<PointArg>,
     /// Left-picture boxes `[x0, y0, x1, y1]` (px, inclusive corners), measured as
@@ -423,6 +429,7 @@ fn frames_of(left: &Path, right: &Path) -> Result<Vec<Item>> {
 struct Defaults {
     camera: CameraArgs,
     align: bool,
+    keep_rows: bool,
     method: Method,
     min_disp: Option<i32>,
     max_disp: Option<i32>,
@@ -449,6 +456,7 @@ impl Defaults {
         Ok(Defaults {
             camera: a.camera.clone(),
             align: a.align,
+            keep_rows: a.keep_rows,
             method: a.method.unwrap_or(Method::Auto),
             min_disp: a.min_disp,
             max_disp: a.max_disp,
@@ -481,6 +489,10 @@ fn run_item(item: &Item, base: &Path, d: &Defaults, out: &Path) -> Outcome {
         if job.align {
             let opts = align_options_for(job.matching.min_disp.unwrap_or(0), job.matching.max_disp);
             pair.align(&opts).context("align")?;
+        } else if !job.keep_rows && job.matching.method != Method::Paper {
+            // As `measure`: an estimate that fails leaves the pair as it is.
+            let opts = align_options_for(job.matching.min_disp.unwrap_or(0), job.matching.max_disp);
+            let _ = pair.align_rows(&opts);
         }
         notes = pair.notes().to_vec();
         let w = pair.left().width();
@@ -715,6 +727,7 @@ fn job_of(item: &Item, base: &Path, d: &Defaults) -> Result<Job> {
     let camera = camera_of(f, &d.camera, &path)?;
 
     let align = boolean(f, "align")?.unwrap_or(d.align);
+    let keep_rows = boolean(f, "keep_rows")?.unwrap_or(d.keep_rows);
     let min_disp = int(f, "min_disp")?.or(d.min_disp);
     let max_disp = int(f, "max_disp")?.or(d.max_disp);
     let method = parsed::<Method>(f, "method")?.unwrap_or(d.method);
@@ -752,6 +765,7 @@ fn job_of(item: &Item, base: &Path, d: &Defaults) -> Result<Job> {
         left_name,
         camera,
         align,
+        keep_rows,
         matching,
         points,
         boxes,

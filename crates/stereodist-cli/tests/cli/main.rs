@@ -1370,6 +1370,61 @@ fn shared_data() -> Option<PathBuf> {
     None
 }
 
+/// `measure` corrects rows a fraction of a pixel apart by default and says so on
+/// stderr; `--keep-rows` and the paper's method match as given; `--keep-rows` with
+/// `--align` is refused.
+#[test]
+fn measure_corrects_rows_a_fraction_of_a_pixel_apart() {
+    let Some(data) = shared_data() else { return };
+    let k = data.join("kitti/2015/training");
+    let (l, r) = (
+        k.join("image_2/000001_10.png"),
+        k.join("image_3/000001_10.png"),
+    );
+    let base = [
+        "measure",
+        path_str(&l),
+        path_str(&r),
+        "--focal-px",
+        "721.5377",
+        "--baseline",
+        "0.532725m",
+        "--at",
+        "600,300",
+        "--max-disp",
+        "160",
+    ];
+    let run = |extra: &[&str]| {
+        let args: Vec<&str> = base.iter().chain(extra).copied().collect();
+        let out = stereodist(&args);
+        assert!(out.status.success(), "{}", text(&out.stderr));
+        text(&out.stderr)
+    };
+    let stderr = run(&[]);
+    let line = stderr
+        .lines()
+        .find(|l| l.starts_with("rows: "))
+        .unwrap_or_else(|| panic!("no rows line: {stderr}"));
+    // KITTI 000001's rows sit about 0.38 px apart.
+    let dy: f64 = line
+        .split("sat ")
+        .nth(1)
+        .and_then(|t| t.split(" px").next())
+        .and_then(|v| v.parse().ok())
+        .unwrap_or_else(|| panic!("{line}"));
+    assert!((0.3..0.45).contains(&dy), "{line}");
+    for extra in [&["--keep-rows"][..], &["--method", "paper"][..]] {
+        let stderr = run(extra);
+        assert!(!stderr.contains("rows: "), "{extra:?}: {stderr}");
+    }
+    let args: Vec<&str> = base
+        .iter()
+        .chain(&["--keep-rows", "--align"])
+        .copied()
+        .collect();
+    fails(&args, &["--keep-rows", "--align"]);
+}
+
 #[test]
 fn eval_prints_the_peers_metric_lines_and_json() {
     let Some(data) = shared_data() else { return };

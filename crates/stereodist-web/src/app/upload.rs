@@ -85,6 +85,10 @@ pub(super) async fn upload(State(s): State<AppState>, req: Request) -> Result<Re
             if align {
                 pair.align(&AlignOptions::default())
                     .map_err(|e| ApiError::request("field align", e).with_field("align"))?;
+            } else {
+                // Rows a fraction of a pixel apart, as `measure` corrects them; an
+                // estimate that fails leaves the pair as it is.
+                let _ = pair.align_rows(&AlignOptions::default());
             }
             build_entry(id, pair, None, &state.inner.config)
         })
