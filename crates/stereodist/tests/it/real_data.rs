@@ -380,20 +380,27 @@ fn rows_aligned_on_real_pairs() {
         let plain = evaluate_points(&spec, 300, 1, 128);
         let rows = evaluate_points_rows(&spec, 300, 1, 128);
         println!(
-            "{spec}: rows {:?} px; ok {:.3} -> {:.3}, gross {:.4} -> {:.4}, median {:.3} -> {:.3} px",
+            "{spec}: rows {:?} px; ok {:.3} -> {:.3}, gross {:.4} -> {:.4}, median {:.3} -> {:.3} px, within 2σ′ {:.3} 3σ′ {:.3}",
             rows.rows_corrected_px,
             plain.ok_share,
             rows.ok_share,
             plain.gross_share_ok,
             rows.gross_share_ok,
             plain.median_abs_err_ok,
-            rows.median_abs_err_ok
+            rows.median_abs_err_ok,
+            rows.within_2sigma,
+            rows.within_3sigma
         );
         let dy = rows.rows_corrected_px.expect("rows corrected");
         assert!((0.2..0.5).contains(&dy.abs()), "{spec}: {dy} px");
         assert!(rows.median_abs_err_ok <= max_median, "{spec}");
         assert!(rows.gross_share_ok <= max_gross, "{spec}");
         assert!(rows.ok_share >= min_ok, "{spec}");
+        // The σ still holds: measured 97.7–98.7 % within 2σ′, 98.3–100 % within 3σ′.
+        assert!(
+            rows.within_2sigma >= 0.97 && rows.within_3sigma >= 0.98,
+            "{spec}"
+        );
         // Each pair gains on the median or the gross share.
         assert!(
             rows.median_abs_err_ok < plain.median_abs_err_ok - 0.03
