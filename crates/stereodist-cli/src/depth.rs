@@ -78,8 +78,12 @@ pub struct DepthArgs {
     pub pair: PairArgs,
     /// Correct the right picture's vertical offset, roll and scale before matching (see
     /// `measure --align`); what was found is in the summary.
-    #[arg(long)]
+    #[arg(long, conflicts_with = "keep_rows")]
     pub align: bool,
+    /// Match the pictures as given. By default, rows 0.2 px or more apart are corrected
+    /// first, as `measure` does (see `measure --keep-rows`); the summary says so.
+    #[arg(long)]
+    pub keep_rows: bool,
     #[command(flatten)]
     pub camera: CameraArgs,
     /// Dense method: sgm (semi-global matching: accurate, sharp edges) or bm (block
@@ -202,6 +206,15 @@ pub fn run(a: DepthArgs) -> Result<()> {
         .collect();
     if a.align {
         align(&mut pair, &a, &progress, &mut remarks)?;
+    } else if !a.keep_rows {
+        // An estimate that fails (too few corners) leaves the pair as it is.
+        let opts = align_options_for(a.min_disp.unwrap_or(0), a.max_disp);
+        if let Ok((found, true)) = pair.align_rows(&opts) {
+            remarks.push(format!(
+                "rows: the right picture's rows sat {:+.2} px off the left's; corrected (--keep-rows matches them as given)",
+                found.dy_px
+            ));
+        }
     }
     let (w, h) = (pair.left().width(), pair.left().height());
     progress.spin("estimating the disparity range");

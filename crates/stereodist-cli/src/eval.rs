@@ -7,8 +7,9 @@ use anyhow::{Context, Result};
 use clap::{Args, ValueEnum};
 use serde::Serialize;
 use std::fmt::Write as _;
+use stereodist::rectify::correct_rows;
 use stereodist::tooling::{eval_options, evaluate_with_progress, load_case, Case};
-use stereodist::DenseMethod;
+use stereodist::{AlignOptions, DenseMethod};
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
 pub enum MethodArg {
@@ -57,6 +58,11 @@ pub struct EvalArgs {
     /// would need more is refused before matching. Default: half of this machine's.
     #[arg(long, value_name = "SIZE", value_parser = crate::progress::parse_memory)]
     pub memory_limit: Option<u64>,
+    /// Score the pictures as given. By default, rows 0.2 px or more apart are corrected
+    /// first, as `measure` and `depth` do (before the timed runs; the `case:` line says
+    /// by how much). OpenCV's peer gets the pictures as given either way.
+    #[arg(long)]
+    pub keep_rows: bool,
 }
 
 #[derive(Serialize)]
@@ -67,6 +73,8 @@ struct CaseReport {
     ndisp: usize,
     threads: usize,
     mask: &'static str,
+    /// The rows' offset corrected before matching, px (`None`: matched as given).
+    rows_corrected_px: Option<f64>,
     metrics: serde_json::Map<String, serde_json::Value>,
 }
 
@@ -87,8 +95,22 @@ fn run_in_pool(a: &EvalArgs) -> Result<()> {
     };
     let mut reports = Vec::new();
     for spec in &a.cases {
-        let case = load_case(spec).with_context(|| format!("case {spec}"))?;
-        let report = eval_case(&case, methods, a).with_context(|| format!("case {spec}"))?;
+        let mut case = load_case(spec).with_context(|| format!("case {spec}"))?;
+        let mut rows = None;
+        if !a.keep_rows {
+            let nd = a.ndisp.map_or(case.ndisp, |n| n as usize);
+            let opts = AlignOptions {
+                disparity: Some((0, nd as i32 - 1)),
+                ..AlignOptions::default()
+            };
+            // An estimate that fails leaves the pair as it is.
+            if let Ok((found, Some((_, right)))) = correct_rows(&case.left, &case.right, &opts) {
+                case.right = right;
+                rows = Some(found.dy_px);
+            }
+        }
+        let mut report = eval_case(&case, methods, a).with_context(|| format!("case {spec}"))?;
+        report.rows_corrected_px = rows;
         if a.json {
             reports.push(report);
         } else {
@@ -166,6 +188,7 @@ fn eval_case(case: &Case, methods: &[DenseMethod], a: &EvalArgs) -> Result<CaseR
         } else {
             "all known"
         },
+        rows_corrected_px: None,
         metrics,
     })
 }
@@ -174,9 +197,12 @@ fn eval_case(case: &Case, methods: &[DenseMethod], a: &EvalArgs) -> Result<CaseR
 /// decimal and everything else with two (`nan` as Python prints it).
 fn text(r: &CaseReport) -> String {
     let mut s = String::new();
+    let rows = r
+        .rows_corrected_px
+        .map_or(String::new(), |dy| format!("  rows corrected: {dy:+.2} px"));
     let _ = writeln!(
         s,
-        "case: {}  size: {}x{}  ndisp: {}  threads: {}  mask: {}",
+        "case: {}  size: {}x{}  ndisp: {}  threads: {}  mask: {}{rows}",
         r.case, r.width, r.height, r.ndisp, r.threads, r.mask
     );
     for (k, v) in &r.metrics {

@@ -1425,6 +1425,39 @@ fn measure_corrects_rows_a_fraction_of_a_pixel_apart() {
     fails(&args, &["--keep-rows", "--align"]);
 }
 
+/// `eval` corrects rows a fraction of a pixel apart before the timed runs, as `measure`
+/// does, and says so on the `case:` line; `--keep-rows` scores the pictures as given.
+#[test]
+fn eval_corrects_rows_and_keep_rows_does_not() {
+    let Some(data) = shared_data() else { return };
+    let case = format!(
+        "KITTI:{}:000000_10",
+        data.join("kitti/2015/training").display()
+    );
+    let d1 = |out: &str| -> f64 {
+        out.lines()
+            .find_map(|l| l.strip_prefix("sgm.d1_filled_pct: "))
+            .and_then(|v| v.parse().ok())
+            .unwrap_or_else(|| panic!("{out}"))
+    };
+    let corrected = ok(&["eval", &case, "--method", "sgm", "--runs", "1"]);
+    let first = corrected.lines().next().unwrap_or_default();
+    assert!(first.contains("rows corrected: +0.2"), "{first}");
+    let kept = ok(&[
+        "eval",
+        &case,
+        "--method",
+        "sgm",
+        "--runs",
+        "1",
+        "--keep-rows",
+    ]);
+    assert!(!kept.contains("rows corrected"), "{kept}");
+    // Measured: D1 filled 7.12 % as given, 5.93 % with the rows 0.23 px apart corrected.
+    assert!(d1(&corrected) < 6.1, "{corrected}");
+    assert!(d1(&corrected) < d1(&kept) - 0.8, "{corrected}\n{kept}");
+}
+
 #[test]
 fn eval_prints_the_peers_metric_lines_and_json() {
     let Some(data) = shared_data() else { return };

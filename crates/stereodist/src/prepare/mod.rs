@@ -14,5 +14,5 @@ pub use disparity_range::{
     estimate_disparity_range, given_range, DisparityRange, RangeError, RangeOptions, RangeSource,
 };
 pub use known::{probe_rig, solve_known, Known, KnownError, KnownKind, Solved};
-pub use prepared::{prepare, prepare_loaded, PreparedPair, StereoInput, ROW_OFFSET_MIN_PX};
+pub use prepared::{prepare, prepare_loaded, PreparedPair, StereoInput};
 pub use rig_spec::RigSpec;

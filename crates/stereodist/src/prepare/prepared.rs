@@ -18,15 +18,10 @@ use crate::io::{decode_stereo_photo, load_stereo_photo, SbsLayout, StereoKind};
 use crate::measure::{measure_boxes, measure_points_with_progress, MeasureOptions, Measurement};
 use crate::pixel::LeftPx;
 use crate::prepare::RigSpec;
-use crate::rectify::{estimate_alignment, AlignOptions, Alignment};
+use crate::rectify::{correct_rows, estimate_alignment, AlignOptions, Alignment};
 use crate::rectify::{rectify_convergence, Rectification};
 use crate::units::Length;
 use std::path::{Path, PathBuf};
-
-/// The least vertical offset between the rows of the two pictures, px, that
-/// [`PreparedPair::align_rows`] corrects: the corner matches scatter by about 0.2 px, and
-/// a smaller correction did not pay for resampling the right picture.
-pub const ROW_OFFSET_MIN_PX: f64 = 0.2;
 
 /// Where the two views come from.
 #[derive(Debug, Clone)]
@@ -410,7 +405,7 @@ impl PreparedPair {
 
     /// Corrects the right picture's vertical offset when the corners matched over the
     /// pair show one of at least [`ROW_OFFSET_MIN_PX`], and leaves the pair as it is
-    /// otherwise; returns what was found and whether it was corrected.
+    /// otherwise ([`correct_rows`]); returns what was found and whether it was corrected.
     ///
     /// Rectified pairs, from a calibration or a dataset, often keep a fraction of a pixel
     /// between their rows: 0.3 px on Middlebury's Motorcycle, 0.2 and 0.4 px on the two
@@ -423,21 +418,15 @@ impl PreparedPair {
     pub fn align_rows(&mut self, opts: &AlignOptions) -> Result<(Alignment, bool)> {
         self.aligned = None;
         let (l, r) = self.matching_pictures();
-        let found = estimate_alignment(l, r, opts)?;
-        if found.dy_px.abs() < ROW_OFFSET_MIN_PX || !found.warnings().is_empty() {
+        let (found, corrected) = correct_rows(l, r, opts)?;
+        let Some(corrected) = corrected else {
             return Ok((found, false));
-        }
-        let rows = Alignment {
-            roll_deg: 0.0,
-            scale: 1.0,
-            ..found.clone()
         };
-        let corrected = rows.warp_right(r);
         self.notes.push(format!(
             "right picture aligned: its rows sat {:+.2} px off, corrected",
             found.dy_px
         ));
-        self.aligned = Some((rows, corrected));
+        self.aligned = Some(corrected);
         Ok((found, true))
     }
 

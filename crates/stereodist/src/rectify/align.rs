@@ -260,6 +260,36 @@ impl Alignment {
     }
 }
 
+/// The least vertical offset between the rows of the two pictures, px, that
+/// [`correct_rows`] corrects: the corner matches scatter by about 0.2 px, and a smaller
+/// correction did not pay for resampling the right picture.
+pub const ROW_OFFSET_MIN_PX: f64 = 0.2;
+
+/// What [`estimate_alignment`] finds, and the right picture with its rows moved by the
+/// vertical offset alone when that offset is at least [`ROW_OFFSET_MIN_PX`] and the
+/// estimate raises no warning (with the offset-only alignment applied); `None` otherwise.
+/// Rectified pairs, from a calibration or a dataset, often keep a fraction of a pixel
+/// between their rows; roll and scale that small are not estimated well enough to pay
+/// for moving the columns too (see `PreparedPair::align_rows` for the figures).
+#[allow(clippy::type_complexity)]
+pub fn correct_rows(
+    left: &GrayImage,
+    right: &GrayImage,
+    opts: &AlignOptions,
+) -> Result<(Alignment, Option<(Alignment, GrayImage)>)> {
+    let found = estimate_alignment(left, right, opts)?;
+    if found.dy_px.abs() < ROW_OFFSET_MIN_PX || !found.warnings().is_empty() {
+        return Ok((found, None));
+    }
+    let rows = Alignment {
+        roll_deg: 0.0,
+        scale: 1.0,
+        ..found.clone()
+    };
+    let corrected = rows.warp_right(right);
+    Ok((found, Some((rows, corrected))))
+}
+
 /// Keys' cubic convolution weights (`a = −0.5`, Catmull–Rom) for the four samples
 /// around a point `t` (0..1) past the second.
 fn cubic_weights(t: f64) -> [f64; 4] {

@@ -11,8 +11,8 @@ mod distortion;
 mod unrectify;
 
 pub use align::{
-    estimate_alignment, AlignOptions, Alignment, INLIER_PX, MIN_INLIERS, WARN_DY_FRACTION,
-    WARN_RESIDUAL_PX, WARN_ROLL_DEG, WARN_SCALE,
+    correct_rows, estimate_alignment, AlignOptions, Alignment, INLIER_PX, MIN_INLIERS,
+    ROW_OFFSET_MIN_PX, WARN_DY_FRACTION, WARN_RESIDUAL_PX, WARN_ROLL_DEG, WARN_SCALE,
 };
 pub(crate) use align::{sparse_matches, CornerMatch};
 pub use bouguet::{
