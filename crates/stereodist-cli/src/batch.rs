@@ -9,9 +9,9 @@
 use crate::depth::{dense_options, ply_colour, write_maps};
 use crate::manifest::{self, check_id};
 use crate::measure::{
-    align_options_for, given_range, input_of, measure_prepared_with, parse_known_distance,
-    parse_known_length, parse_mm, parse_point, parse_sbs, prepare_for_known, read_points,
-    solve_references, CameraArgs, KnownArgs, MatchArgs, PointArg,
+    align_options_for, correct_rows_of, given_range, input_of, measure_prepared_with,
+    parse_known_distance, parse_known_length, parse_mm, parse_point, parse_sbs, prepare_for_known,
+    read_points, solve_references, CameraArgs, KnownArgs, MatchArgs, PointArg,
 };
 use anyhow::{anyhow, bail, Context, Result};
 use clap::Args;
@@ -490,9 +490,9 @@ fn run_item(item: &Item, base: &Path, d: &Defaults, out: &Path) -> Outcome {
             let opts = align_options_for(job.matching.min_disp.unwrap_or(0), job.matching.max_disp);
             pair.align(&opts).context("align")?;
         } else if !job.keep_rows && job.matching.method != Method::Paper {
-            // As `measure`: an estimate that fails leaves the pair as it is.
+            // What was corrected is in the pair's notes, which the item's JSON carries.
             let opts = align_options_for(job.matching.min_disp.unwrap_or(0), job.matching.max_disp);
-            let _ = pair.align_rows(&opts);
+            correct_rows_of(&mut pair, &opts);
         }
         notes = pair.notes().to_vec();
         let w = pair.left().width();

@@ -8,8 +8,8 @@
 //! use in the pixels of the picture the user has.
 
 use crate::measure::{
-    align_options_for, given_range, prepare_for_known, solve_references, CameraArgs, KnownArgs,
-    PairArgs,
+    align_options_for, correct_rows_of, given_range, prepare_for_known, solve_references,
+    CameraArgs, KnownArgs, PairArgs,
 };
 use crate::progress::{show_bytes, Bar};
 use anyhow::{Context, Result};
@@ -207,14 +207,8 @@ pub fn run(a: DepthArgs) -> Result<()> {
     if a.align {
         align(&mut pair, &a, &progress, &mut remarks)?;
     } else if !a.keep_rows {
-        // An estimate that fails (too few corners) leaves the pair as it is.
         let opts = align_options_for(a.min_disp.unwrap_or(0), a.max_disp);
-        if let Ok((found, true)) = pair.align_rows(&opts) {
-            remarks.push(format!(
-                "rows: the right picture's rows sat {:+.2} px off the left's; corrected (--keep-rows matches them as given)",
-                found.dy_px
-            ));
-        }
+        remarks.extend(correct_rows_of(&mut pair, &opts));
     }
     let (w, h) = (pair.left().width(), pair.left().height());
     progress.spin("estimating the disparity range");

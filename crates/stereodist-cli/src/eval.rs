@@ -2,6 +2,7 @@
 //! `bench/peer_opencv.py dense` prints OpenCV's, so the two read side by side.
 
 use crate::depth::DenseArgs;
+use crate::measure::align_options_for;
 use crate::progress::{show_bytes, Bar};
 use anyhow::{Context, Result};
 use clap::{Args, ValueEnum};
@@ -9,7 +10,7 @@ use serde::Serialize;
 use std::fmt::Write as _;
 use stereodist::rectify::correct_rows;
 use stereodist::tooling::{eval_options, evaluate_with_progress, load_case, Case};
-use stereodist::{AlignOptions, DenseMethod};
+use stereodist::DenseMethod;
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
 pub enum MethodArg {
@@ -99,18 +100,14 @@ fn run_in_pool(a: &EvalArgs) -> Result<()> {
         let mut rows = None;
         if !a.keep_rows {
             let nd = a.ndisp.map_or(case.ndisp, |n| n as usize);
-            let opts = AlignOptions {
-                disparity: Some((0, nd as i32 - 1)),
-                ..AlignOptions::default()
-            };
+            let opts = align_options_for(0, Some(nd as i32 - 1));
             // An estimate that fails leaves the pair as it is.
             if let Ok((found, Some((_, right)))) = correct_rows(&case.left, &case.right, &opts) {
                 case.right = right;
                 rows = Some(found.dy_px);
             }
         }
-        let mut report = eval_case(&case, methods, a).with_context(|| format!("case {spec}"))?;
-        report.rows_corrected_px = rows;
+        let report = eval_case(&case, rows, methods, a).with_context(|| format!("case {spec}"))?;
         if a.json {
             reports.push(report);
         } else {
@@ -123,7 +120,13 @@ fn run_in_pool(a: &EvalArgs) -> Result<()> {
     Ok(())
 }
 
-fn eval_case(case: &Case, methods: &[DenseMethod], a: &EvalArgs) -> Result<CaseReport> {
+/// `rows`: the rows' offset corrected in `case` before it came here, px.
+fn eval_case(
+    case: &Case,
+    rows: Option<f64>,
+    methods: &[DenseMethod],
+    a: &EvalArgs,
+) -> Result<CaseReport> {
     let usable = case
         .truth
         .iter()
@@ -188,7 +191,7 @@ fn eval_case(case: &Case, methods: &[DenseMethod], a: &EvalArgs) -> Result<CaseR
         } else {
             "all known"
         },
-        rows_corrected_px: None,
+        rows_corrected_px: rows,
         metrics,
     })
 }

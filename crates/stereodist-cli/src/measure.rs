@@ -444,6 +444,21 @@ pub fn align_options(m: &MatchArgs) -> AlignOptions {
     align_options_for(m.min_disp.unwrap_or(0), m.max_disp)
 }
 
+/// Corrects rows a fraction of a pixel apart ([`PreparedPair::align_rows`]), as
+/// `measure`, `depth` and `batch` do unless told `--keep-rows`; the line to show when it
+/// did. An estimate that fails (too few corners) leaves the pair as it is: the rows are
+/// then as good as anything here can tell.
+pub fn correct_rows_of(pair: &mut PreparedPair, opts: &AlignOptions) -> Option<String> {
+    match pair.align_rows(opts) {
+        Ok((found, true)) => Some(format!(
+            "rows: the right picture's rows sat {:+.2} px off the left's; corrected \
+             (--keep-rows matches them as given)",
+            found.dy_px
+        )),
+        _ => None,
+    }
+}
+
 /// [`align_options`] from the search range's bounds.
 pub fn align_options_for(min_disp: i32, max_disp: Option<i32>) -> AlignOptions {
     AlignOptions {
@@ -557,14 +572,8 @@ pub fn run(a: MeasureArgs) -> Result<()> {
             eprintln!("warning: --align: {w}");
         }
     } else if !a.keep_rows && a.matching.method != Method::Paper {
-        // An estimate that fails (too few corners) leaves the pair as it is: the rows
-        // are then as good as anything here can tell.
-        if let Ok((found, true)) = pair.align_rows(&align_options(&a.matching)) {
-            eprintln!(
-                "rows: the right picture's rows sat {:+.2} px off the left's; corrected \
-                 (--keep-rows matches them as given)",
-                found.dy_px
-            );
+        if let Some(note) = correct_rows_of(&mut pair, &align_options(&a.matching)) {
+            eprintln!("{note}");
         }
     }
     for w in stereodist::calib::plausible::rig_warnings(pair.rig()) {
