@@ -33,7 +33,10 @@ pub(crate) fn to_u8(img: &GrayImage) -> Vec<u8> {
 simd_fn! {
     fn to_u8_chunk(src: &[f32], out: &mut [u8]) {
         for (o, &v) in out.iter_mut().zip(src) {
-            *o = if v.is_nan() { 0 } else { v.round().clamp(0.0, 255.0) as u8 };
+            let r = if v.is_nan() { 0.0 } else { v.round().clamp(0.0, 255.0) };
+            // SAFETY: `r` is a whole number in 0..=255. The saturating `as` checks every
+            // lane on its own and stays scalar; this conversion vectorises.
+            *o = unsafe { r.to_int_unchecked::<i32>() } as u8;
         }
     }
 }
@@ -438,6 +441,27 @@ simd_fn! {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn grey_bytes_round_and_clamp() {
+        // Every rounding case on both sides of each limit, NaN and the infinities,
+        // in a picture long enough for the vector body and its tail.
+        let mut v: Vec<f32> = vec![f32::NAN, f32::INFINITY, f32::NEG_INFINITY, -0.5, -0.49];
+        v.extend((0..1100).map(|i| i as f32 * 0.25 - 5.0));
+        v.extend([254.49, 254.5, 255.49, 255.5, 1e9, -1e9]);
+        let img = GrayImage::from_vec(v.len(), 1, v.clone()).unwrap();
+        let want: Vec<u8> = v
+            .iter()
+            .map(|&x| {
+                if x.is_nan() {
+                    0
+                } else {
+                    x.round().clamp(0.0, 255.0) as u8
+                }
+            })
+            .collect();
+        assert_eq!(to_u8(&img), want);
+    }
 
     #[test]
     fn census_bits_and_costs() {
