@@ -369,10 +369,11 @@ fn slots<const REV: bool>(row: &mut [u8], lo: usize, stride: usize) -> (&[u8], &
 /// chunk); returns each `min_d cur_n` and the horizontal one. `prev_n`, `cur_n` are
 /// padded by one sentinel on each side; `c.len()` is a whole number of byte chunks.
 /// `WARM`: only the `N` paths, for the warm-up below a strip, which needs nothing
-/// else (`acc` and `h` are left alone, `first` must be true).
+/// else (`acc` and `h` are left alone, `FIRST` must be true). `FIRST`: the row's
+/// first visit (see [`aggregate_row`]).
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
-fn pixel<L: Lanes, const N: usize, const WARM: bool>(
+fn pixel<L: Lanes, const N: usize, const WARM: bool, const FIRST: bool>(
     c: &[u8],
     acc: &mut [u16],
     h: (&mut [u8], u8, u8),
@@ -381,7 +382,6 @@ fn pixel<L: Lanes, const N: usize, const WARM: bool>(
     p2: [u8; N],
     p1: u8,
     cur: [&mut [u8]; N],
-    first: bool,
     nd: usize,
 ) -> ([u8; N], u8) {
     let np = c.len();
@@ -410,7 +410,7 @@ fn pixel<L: Lanes, const N: usize, const WARM: bool>(
         let has_hi = o + LANES < np16;
         // First visit: costs from the cost row, sums from 0, stored as `sum << 6 | C`.
         // Second visit: both from those words (padding lanes back to the sentinel).
-        let (cv, mut a_lo, mut a_hi) = if first {
+        let (cv, mut a_lo, mut a_hi) = if FIRST {
             (L::B::load(c, o), L::splat(0), L::splat(0))
         } else {
             let w_lo = L::load(acc, o);
@@ -458,7 +458,7 @@ fn pixel<L: Lanes, const N: usize, const WARM: bool>(
             s_lo = s_lo.add(lo);
             s_hi = s_hi.add(hi);
         }
-        if first {
+        if FIRST {
             let (c_lo, c_hi) = cv.widen_raw();
             let cap = L::splat(1023);
             (a_lo, a_hi) = L::B::unraw(
@@ -516,10 +516,20 @@ fn lane_step<B: Bytes<W>, W>(
 }
 
 /// [`aggregate_row`]'s walk, compiled for each direction (`REV`: right to left) and
-/// kind of row (`WARM`: the warm-up's) so that the pixel loop tests neither.
+/// kind of row (`WARM`: the warm-up's; `FIRST`: a first visit), path set (`EIGHT`)
+/// and prefetching (see [`PREFETCH_PATHS_ABOVE`]), so that the pixel loop tests none
+/// of them: as run-time flags they were re-read from the stack at every pixel, and
+/// one thread took about 12 % longer on tsukuba (the same map).
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
-fn walk_row<L: Lanes, const REV: bool, const WARM: bool>(
+fn walk_row<
+    L: Lanes,
+    const REV: bool,
+    const WARM: bool,
+    const FIRST: bool,
+    const EIGHT: bool,
+    const PREFETCH_PATHS: bool,
+>(
     crow: &[u8],
     s: &mut [u16],
     img: &[u8],
@@ -527,9 +537,6 @@ fn walk_row<L: Lanes, const REV: bool, const WARM: bool>(
     bufs: &mut PassBuffers,
     p2_lut: &[u8; 256],
     p1: u8,
-    eight: bool,
-    first: bool,
-    prefetch_paths: bool,
     nd: usize,
     np16: usize,
 ) {
@@ -566,9 +573,9 @@ fn walk_row<L: Lanes, const REV: bool, const WARM: bool>(
             if !WARM {
                 prefetch(&s[xa * np16..(xa + 1) * np16]);
             }
-            if prefetch_paths {
+            if PREFETCH_PATHS {
                 prefetch(&crow[xa * np..(xa + 1) * np]);
-                let dirs: &[usize] = if eight { &[0, 1, 2] } else { &[1] };
+                let dirs: &[usize] = if EIGHT { &[0, 1, 2] } else { &[1] };
                 for &n in dirs {
                     let r = read(n, xa) * stride;
                     prefetch(&[&*row0, &*row1, &*row2][n][r..r + stride]);
@@ -599,11 +606,11 @@ fn walk_row<L: Lanes, const REV: bool, const WARM: bool>(
             };
             p2_lut[ix.abs_diff(pi) as usize]
         };
-        if eight {
+        if EIGHT {
             let (prev0, cur0) = slots::<REV>(row0, x + lo[0], stride);
             let (prev1, cur1) = slots::<REV>(row1, x + lo[1], stride);
             let (prev2, cur2) = slots::<REV>(row2, x + lo[2], stride);
-            let (m, hm) = pixel::<L, 3, WARM>(
+            let (m, hm) = pixel::<L, 3, WARM, FIRST>(
                 c,
                 acc,
                 (&mut h[..], h_min, p2h),
@@ -612,7 +619,6 @@ fn walk_row<L: Lanes, const REV: bool, const WARM: bool>(
                 [p2v(0), p2v(1), p2v(2)],
                 p1,
                 [cur0, cur1, cur2],
-                first | WARM,
                 nd,
             );
             h_min = hm;
@@ -621,7 +627,7 @@ fn walk_row<L: Lanes, const REV: bool, const WARM: bool>(
             cur_min[2][x + 1] = m[2];
         } else {
             let (prev1, cur1) = slots::<REV>(row1, x + lo[1], stride);
-            let (m, hm) = pixel::<L, 1, WARM>(
+            let (m, hm) = pixel::<L, 1, WARM, FIRST>(
                 c,
                 acc,
                 (&mut h[..], h_min, p2h),
@@ -630,7 +636,6 @@ fn walk_row<L: Lanes, const REV: bool, const WARM: bool>(
                 [p2v(1)],
                 p1,
                 [cur1],
-                first | WARM,
                 nd,
             );
             h_min = hm;
@@ -641,7 +646,9 @@ fn walk_row<L: Lanes, const REV: bool, const WARM: bool>(
 
 lanes_fn! {
     /// Aggregates one row of one pass into `s`. `reverse`: the pass walks right to
-    /// left (and, by the caller, bottom to top). `warm`: only the paths that continue
+    /// left (and, by the caller, bottom to top). `first`: the row's first visit, which
+    /// takes the costs from `crow` and stores them with its sums; the second reads
+    /// them back from `s`. `warm`: only the paths that continue
     /// into the next row, for the warm-up below a strip; `s` is not touched (and may
     /// be empty) and the costs come from `crow`. `prefetch_paths`: prefetch the path
     /// and cost rows too (see [`PREFETCH_PATHS_ABOVE`]).
@@ -661,27 +668,32 @@ lanes_fn! {
         nd: usize,
         np16: usize,
     ) {
-        match (reverse, warm) {
-            (true, false) => {
-                walk_row::<L, true, false>(
-                    crow, s, img, prev_img, bufs, p2_lut, p1, eight, first, prefetch_paths, nd, np16,
-                )
-            }
-            (false, false) => {
-                walk_row::<L, false, false>(
-                    crow, s, img, prev_img, bufs, p2_lut, p1, eight, first, prefetch_paths, nd, np16,
-                )
-            }
-            (true, true) => {
-                walk_row::<L, true, true>(
-                    crow, s, img, prev_img, bufs, p2_lut, p1, eight, first, prefetch_paths, nd, np16,
-                )
-            }
-            (false, true) => {
-                walk_row::<L, false, true>(
-                    crow, s, img, prev_img, bufs, p2_lut, p1, eight, first, prefetch_paths, nd, np16,
-                )
-            }
+        macro_rules! walk {
+            ($rev:literal, $warm:literal, $first:literal) => {
+                match (eight, prefetch_paths) {
+                    (true, true) => walk_row::<L, $rev, $warm, $first, true, true>(
+                        crow, s, img, prev_img, bufs, p2_lut, p1, nd, np16,
+                    ),
+                    (true, false) => walk_row::<L, $rev, $warm, $first, true, false>(
+                        crow, s, img, prev_img, bufs, p2_lut, p1, nd, np16,
+                    ),
+                    (false, true) => walk_row::<L, $rev, $warm, $first, false, true>(
+                        crow, s, img, prev_img, bufs, p2_lut, p1, nd, np16,
+                    ),
+                    (false, false) => walk_row::<L, $rev, $warm, $first, false, false>(
+                        crow, s, img, prev_img, bufs, p2_lut, p1, nd, np16,
+                    ),
+                }
+            };
+        }
+        // The warm-up's rows are always first visits.
+        match (reverse, warm, first || warm) {
+            (true, true, _) => walk!(true, true, true),
+            (false, true, _) => walk!(false, true, true),
+            (true, false, true) => walk!(true, false, true),
+            (true, false, false) => walk!(true, false, false),
+            (false, false, true) => walk!(false, false, true),
+            (false, false, false) => walk!(false, false, false),
         }
     }
 }
