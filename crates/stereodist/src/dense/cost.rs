@@ -186,39 +186,32 @@ fn census_window<const RX: usize, const RY: usize>(
 }
 
 simd_fn! {
-    /// Eight neighbours at a time are compared in byte lanes (32 per AVX2 register),
-    /// then each byte is widened once into its place in the `u64`.
+    /// Eight neighbours at a time are compared in byte lanes (32 per AVX2 register)
+    /// into one byte plane each; the planes are then interleaved into the `u64`s in
+    /// one pass.
     fn census_row(padded: &[u8], pw: usize, y: usize, rx: usize, ry: usize, step: usize, out: &mut [u64]) {
         let w = out.len();
         let centre = &padded[(y + ry * step) * pw + rx * step..][..w];
-        out.fill(0);
-        let mut byte = vec![0u8; w];
+        let mut planes = vec![0u8; 8 * w];
         let offsets = (0..=2 * ry)
             .flat_map(|dy| (0..=2 * rx).map(move |dx| (dy, dx)))
             .filter(|&o| o != (ry, rx));
-        let mut bit = 0;
-        let mut group = 0;
-        for (dy, dx) in offsets {
+        for (k, (dy, dx)) in offsets.enumerate() {
             let nb = &padded[(y + dy * step) * pw + dx * step..][..w];
+            let (plane, bit) = (&mut planes[(k / 8) * w..][..w], k % 8);
             if bit == 0 {
-                byte.fill(0);
-            }
-            for ((b, &n), &c) in byte.iter_mut().zip(nb).zip(centre) {
-                *b |= ((n < c) as u8) << bit;
-            }
-            bit += 1;
-            if bit == 8 {
-                for (o, &b) in out.iter_mut().zip(&byte) {
-                    *o |= (b as u64) << (8 * group);
+                for ((b, &n), &c) in plane.iter_mut().zip(nb).zip(centre) {
+                    *b = (n < c) as u8;
                 }
-                bit = 0;
-                group += 1;
+            } else {
+                for ((b, &n), &c) in plane.iter_mut().zip(nb).zip(centre) {
+                    *b |= ((n < c) as u8) << bit;
+                }
             }
         }
-        if bit > 0 {
-            for (o, &b) in out.iter_mut().zip(&byte) {
-                *o |= (b as u64) << (8 * group);
-            }
+        let p: [&[u8]; 8] = std::array::from_fn(|g| &planes[g * w..(g + 1) * w]);
+        for (x, o) in out.iter_mut().enumerate() {
+            *o = u64::from_le_bytes([p[0][x], p[1][x], p[2][x], p[3][x], p[4][x], p[5][x], p[6][x], p[7][x]]);
         }
     }
 }
@@ -487,6 +480,40 @@ mod tests {
         assert_eq!(&row[0..4], &[0, o, o, o]);
         assert_eq!(row[6 * 4], 0);
         assert_eq!(row[6 * 4 + 1], 62, "bright centre vs its dark neighbour");
+    }
+
+    #[test]
+    fn census_matches_its_definition() {
+        // Bit k of each pixel against the k-th neighbour in row-major order (the centre
+        // skipped), edges replicated, for every spacing and a strip of rows, on a
+        // width that leaves a vector tail.
+        let (w, h) = (45, 23);
+        let img = lattice(w, h, 2, 30.0, 7);
+        let at = |x: i64, y: i64| {
+            img[y.clamp(0, h as i64 - 1) as usize * w + x.clamp(0, w as i64 - 1) as usize]
+        };
+        for step in 1..=MAX_CENSUS_STEP {
+            let rows = 5..17;
+            let got = census_window::<CR_X, CR_Y>(&img, w, h, rows.clone(), step);
+            for (i, y) in rows.enumerate() {
+                for x in 0..w {
+                    let c = at(x as i64, y as i64);
+                    let mut want = 0u64;
+                    let mut k = 0;
+                    for dy in -(CR_Y as i64)..=CR_Y as i64 {
+                        for dx in -(CR_X as i64)..=CR_X as i64 {
+                            if (dx, dy) == (0, 0) {
+                                continue;
+                            }
+                            let s = step as i64;
+                            want |= ((at(x as i64 + dx * s, y as i64 + dy * s) < c) as u64) << k;
+                            k += 1;
+                        }
+                    }
+                    assert_eq!(got[i * w + x], want, "step {step}, pixel ({x}, {y})");
+                }
+            }
+        }
     }
 
     /// A `w × h` picture of random grey levels on a lattice `k` px apart, bilinear in
