@@ -422,31 +422,21 @@ pub(crate) fn refine_at(
     d0: f64,
 ) -> Option<(f64, f64, usize, f64)> {
     let (x, y) = check_point(left, p).ok()?;
-    for &w in WINDOW_LADDER.iter() {
-        let h = w / 2;
-        if x < h || y < h || x + h >= left.width() || y + h >= left.height() {
-            return None;
-        }
-        let weights = support_weights(left, x, y, h);
-        if window_std(left, x, y, h, &weights) < limits::MIN_TEXTURE_STD {
-            continue;
-        }
-        let fit = fit_shift(left, right, x, y, y, h, d0, &weights)?;
-        if (fit.disparity - d0).abs() > 1.0 {
-            return None;
-        }
-        let spread =
-            rival_spread(left, right, x, y, y, h, fit.disparity, &fit, &weights).unwrap_or(0.0);
-        return Some((
-            fit.disparity,
-            fit.sigma
-                .hypot(limits::SIGMA_FLOOR_PX)
-                .hypot(limits::RIVAL_SHARE * spread),
-            w,
-            fit.correlation,
-        ));
+    let (w, h, weights) = textured_windows(left, x, y).next()?;
+    let fit = fit_shift(left, right, x, y, y, h, d0, &weights)?;
+    if (fit.disparity - d0).abs() > 1.0 {
+        return None;
     }
-    None
+    let spread =
+        rival_spread(left, right, x, y, y, h, fit.disparity, &fit, &weights).unwrap_or(0.0);
+    Some((
+        fit.disparity,
+        fit.sigma
+            .hypot(limits::SIGMA_FLOOR_PX)
+            .hypot(limits::RIVAL_SHARE * spread),
+        w,
+        fit.correlation,
+    ))
 }
 
 /// The window size at which a disparity `d` found by other means (the dense matcher)
@@ -467,15 +457,7 @@ pub(crate) fn confirms_both_ways(
     let (x, y) = check_point(left, p).ok()?;
     let d_int = d.round() as i32;
     let (xi, width) = (x as i32, left.width() as i32);
-    for &w in WINDOW_LADDER.iter() {
-        let h = w / 2;
-        if x < h || y < h || x + h >= left.width() || y + h >= left.height() {
-            return None;
-        }
-        let weights = support_weights(left, x, y, h);
-        if window_std(left, x, y, h, &weights) < limits::MIN_TEXTURE_STD {
-            continue;
-        }
+    for (w, h, weights) in textured_windows(left, x, y) {
         let (d_lo, d_hi) = forward_range(xi, h as i32, width, opts.min_disp, opts.max_disp)?;
         if d_int <= d_lo || d_int >= d_hi {
             return None;
@@ -496,6 +478,31 @@ pub(crate) fn confirms_both_ways(
         }
     }
     None
+}
+
+/// The windows of [`WINDOW_LADDER`] at (`x`, `y`) whose support weights leave enough
+/// texture to match, smallest first, as (side, half-side, weights). The ladder ends
+/// at the first window that does not fit inside the picture, since every larger one
+/// would not fit either.
+fn textured_windows(
+    left: &GrayImage,
+    x: usize,
+    y: usize,
+) -> impl Iterator<Item = (usize, usize, Vec<f32>)> + '_ {
+    WINDOW_LADDER
+        .iter()
+        .map(|&w| (w, w / 2))
+        .take_while(move |&(_, h)| {
+            x >= h && y >= h && x + h < left.width() && y + h < left.height()
+        })
+        .filter_map(move |(w, h)| {
+            let weights = support_weights(left, x, y, h);
+            if window_std(left, x, y, h, &weights) < limits::MIN_TEXTURE_STD {
+                None
+            } else {
+                Some((w, h, weights))
+            }
+        })
 }
 
 /// Integer search over the range at one row offset: costs in order of increasing
