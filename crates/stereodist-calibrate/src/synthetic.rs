@@ -280,31 +280,7 @@ pub fn render_charuco_view(
     render_with(cam, width, height, pose, noise, rng, shade)
 }
 
-/// `image` blurred by a Gaussian of `sigma_px` (defocus, motion), edges clamped.
-pub fn blur(image: &GrayImage, sigma_px: f64) -> GrayImage {
-    if sigma_px <= 0.0 {
-        return image.clone();
-    }
-    let r = (3.0 * sigma_px).ceil() as i64;
-    let k: Vec<f64> = (-r..=r)
-        .map(|i| (-(i * i) as f64 / (2.0 * sigma_px * sigma_px)).exp())
-        .collect();
-    let sum: f64 = k.iter().sum();
-    let (w, h) = (image.width() as i64, image.height() as i64);
-    let pass = |src: &GrayImage, dx: i64, dy: i64| {
-        GrayImage::from_fn(w as usize, h as usize, |x, y| {
-            let mut acc = 0.0;
-            for (j, kv) in k.iter().enumerate() {
-                let o = j as i64 - r;
-                let xs = (x as i64 + o * dx).clamp(0, w - 1) as usize;
-                let ys = (y as i64 + o * dy).clamp(0, h - 1) as usize;
-                acc += kv * src.get(xs, ys) as f64;
-            }
-            (acc / sum) as f32
-        })
-    };
-    pass(&pass(image, 1, 0), 0, 1)
-}
+pub use stereodist::tooling::blur;
 
 /// The picture of a plane seen by `cam` from `pose`, `shade` its grey at each point of
 /// the plane (metres; non-finite off the picture's rays), 4×4 samples a pixel.

@@ -486,12 +486,11 @@ fn run_item(item: &Item, base: &Path, d: &Defaults, out: &Path) -> Outcome {
         let job = job_of(item, base, d).with_context(|| item.origin.clone())?;
         let (mut pair, baseline_known) =
             prepare_for_known(job.input, &job.camera.spec(), &job.known)?;
+        let opts = align_options_for(job.matching.min_disp.unwrap_or(0), job.matching.max_disp);
         if job.align {
-            let opts = align_options_for(job.matching.min_disp.unwrap_or(0), job.matching.max_disp);
             pair.align(&opts).context("align")?;
         } else if !job.keep_rows && job.matching.method != Method::Paper {
             // What was corrected is in the pair's notes, which the item's JSON carries.
-            let opts = align_options_for(job.matching.min_disp.unwrap_or(0), job.matching.max_disp);
             correct_rows_of(&mut pair, &opts);
         }
         notes = pair.notes().to_vec();

@@ -1,14 +1,17 @@
 //! Tooling around the measuring core, not part of it: the ray tracer that renders
 //! pairs with exact truth ([`render_pair`]), the paper's demo scene ([`render_demo`])
 //! and experiment ([`measure_markers`]), benchmark cases with ground truth
-//! ([`load_case`]) and their scores ([`evaluate`]).
+//! ([`load_case`]) and their scores ([`evaluate`]), and a camera's blur for renders
+//! ([`blur`]).
 
+mod degrade;
 mod demo;
 mod eval;
 mod experiment;
 mod render;
 mod truth;
 
+pub use degrade::blur;
 pub use demo::{
     demo_focal_px, demo_options, paper_scene, render_demo, render_demo_with, BoardKind, DemoScene,
     Marker, TargetScene, DEMO_BASELINES_M, DEMO_BOARD_H_M, DEMO_BOARD_W_M, DEMO_CAMERA_HEIGHT_M,

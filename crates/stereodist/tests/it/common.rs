@@ -39,31 +39,7 @@ impl Rng {
     }
 }
 
-/// A separable Gaussian blur, edges clamped.
-pub fn blur(img: &GrayImage, sigma: f64) -> GrayImage {
-    if sigma <= 0.0 {
-        return img.clone();
-    }
-    let r = (3.0 * sigma).ceil() as isize;
-    let k: Vec<f32> = (-r..=r)
-        .map(|i| (-(i * i) as f64 / (2.0 * sigma * sigma)).exp() as f32)
-        .collect();
-    let sum: f32 = k.iter().sum();
-    let (w, h) = (img.width() as isize, img.height() as isize);
-    let pass = |src: &GrayImage, dx: isize, dy: isize| {
-        GrayImage::from_fn(w as usize, h as usize, |x, y| {
-            let mut acc = 0.0;
-            for (j, kv) in k.iter().enumerate() {
-                let o = j as isize - r;
-                let xx = (x as isize + o * dx).clamp(0, w - 1) as usize;
-                let yy = (y as isize + o * dy).clamp(0, h - 1) as usize;
-                acc += kv * src.get(xx, yy);
-            }
-            acc / sum
-        })
-    };
-    pass(&pass(img, 1, 0), 0, 1)
-}
+pub use stereodist::tooling::blur;
 
 /// The picture saved as a JPEG of quality `q` and decoded again by the library.
 pub fn jpeg(img: &GrayImage, q: u8) -> GrayImage {
