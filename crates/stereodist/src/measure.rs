@@ -7,7 +7,7 @@ use crate::image::GrayImage;
 use crate::matching::support;
 use crate::matching::{
     confirms_both_ways, match_box, match_paper, match_point, refine_at, Cost, MatchOptions,
-    PointMatch, Status,
+    PointMatch, SlantFit, Status,
 };
 use crate::pixel::{CameraPoint, LeftPx, RightPx};
 use std::cell::OnceCell;
@@ -97,6 +97,9 @@ pub enum Matched {
     /// The dense map's value refined by the window's intensity fit, where the window
     /// alone could not answer (`sgm+fit`).
     DenseFit,
+    /// The dense map's value refined by a slanted window's fit and confirmed both ways
+    /// by that window, where the window alone could not answer (`sgm+slant`).
+    DenseSlant,
 }
 
 impl Matched {
@@ -104,7 +107,10 @@ impl Matched {
     pub fn used_dense(self) -> bool {
         matches!(
             self,
-            Matched::WindowAndDense(_) | Matched::SurfaceAndDense(_) | Matched::DenseFit
+            Matched::WindowAndDense(_)
+                | Matched::SurfaceAndDense(_)
+                | Matched::DenseFit
+                | Matched::DenseSlant
         )
     }
 }
@@ -120,6 +126,7 @@ impl std::fmt::Display for Matched {
             Matched::WindowAndSurface(c) => write!(f, "window/{}+surface", c.name()),
             Matched::Box(c) => write!(f, "box/{}", c.name()),
             Matched::DenseFit => f.write_str("sgm+fit"),
+            Matched::DenseSlant => f.write_str("sgm+slant"),
         }
     }
 }
@@ -522,6 +529,19 @@ pub(crate) mod limits {
     /// The slanted fit's window, in half-sides: the window match's own, within these.
     pub const SLANT_MIN_HALF: usize = 6;
     pub const SLANT_MAX_HALF: usize = 15;
+    /// Half-side of the slanted window that confirms a dense value where the window
+    /// match failed (see [`super::slanted_at`]). At the seeded truth pixels of
+    /// `../shared/data` (seed 11) half-sides of 5, 7 and 10 confirmed 111, 117 and 118
+    /// answers, 94, 106 and 109 of them within 1 px, the last 2 more than 3 px off.
+    pub const SLANT_CONFIRM_HALF: usize = 7;
+    /// Least share of valid dense values in that window for the slanted confirmation
+    /// to be tried. A point at the rim of the hole the dense map's left–right check
+    /// leaves in an occlusion may be hidden in the right picture; the dense map and the
+    /// slanted window can then agree on the nearer surface beside it. At the seeded
+    /// truth pixels (seed 11) the two of 129 confirmed answers that were more than
+    /// 3 px off were both such rim pixels, with shares of 0.6 to 0.7; at 0.7, 117 of
+    /// the 129 stay.
+    pub const SLANT_MIN_VALID: f64 = 0.7;
 }
 
 /// The pixel of a dense map whose top-left pixel lies at `(x0, y0)` of the picture
@@ -640,7 +660,16 @@ fn decide(
     // The surface under the point, grown and matched at most once, and only when a
     // branch below asks (see `match_on_surface`).
     let (px, py) = (p.x.round() as usize, p.y.round() as usize);
-    let (grown, matched) = (OnceCell::new(), OnceCell::new());
+    let (grown, matched, slanted) = (OnceCell::new(), OnceCell::new(), OnceCell::new());
+    let slant = || {
+        *slanted.get_or_init(|| {
+            let (map, x0, y0) = map?;
+            if valid_share(map, p, x0, y0, limits::SLANT_CONFIRM_HALF) < limits::SLANT_MIN_VALID {
+                return None;
+            }
+            slanted_at(left, right, p, dense?, opts)
+        })
+    };
     let grown = || {
         grown
             .get_or_init(|| support::surface_at(left, px, py))
@@ -702,13 +731,27 @@ fn decide(
                 }
             }
         }
-        (Status::Ok, Some(dw), Some(ds)) => {
-            m.status = Status::Inconsistent;
-            (
-                Matched::Window(cost),
-                format!("the window match ({dw:.2} px) and the dense map ({ds:.2} px) disagree"),
-            )
-        }
+        // On a surface seen at a slant (a road, a floor) a fronto-parallel window can
+        // settle on a wrong best; the dense value, confirmed by a window shaped by
+        // the slant (see `slanted_at`), is then the answer.
+        (Status::Ok, Some(dw), Some(ds)) => match slant() {
+            Some(fit) => {
+                m = slanted_match(rig, p, m, fit);
+                (
+                    Matched::DenseSlant,
+                    format!("the window match ({dw:.2} px) disagreed with the dense map; {}", slanted_note(fit.0)),
+                )
+            }
+            None => {
+                m.status = Status::Inconsistent;
+                (
+                    Matched::Window(cost),
+                    format!(
+                        "the window match ({dw:.2} px) and the dense map ({ds:.2} px) disagree"
+                    ),
+                )
+            }
+        },
         (Status::Ok, _, None) if m.surface => (
             Matched::Surface(cost),
             "matched on the surface the point lies on, by its outline and inner features; the dense map has no value here".to_string(),
@@ -790,6 +833,20 @@ fn decide(
                 "the window's match did not match back at its size, but the dense map's value agrees with it and is confirmed both ways by a window; refined by the window's fit".to_string(),
             )
         }
+        // A window that failed on a surface seen at a slant: the dense value, confirmed
+        // by a window shaped by the slant (see `slanted_at`). Not where the window's
+        // best lay at the edge of the search: the dense map cannot see beyond it
+        // either.
+        (Status::Inconsistent | Status::LowTexture | Status::Ambiguous, _, Some(_))
+            if slant().is_some() =>
+        {
+            let (status, fit) = (m.status, slant().expect("checked"));
+            m = slanted_match(rig, p, m, fit);
+            (
+                Matched::DenseSlant,
+                format!("the window match alone was {}; {}", status.name(), slanted_note(fit.0)),
+            )
+        }
         (Status::Border, _, _) => (Matched::Window(cost), String::new()),
         _ => (
             Matched::Window(cost),
@@ -819,6 +876,28 @@ fn decide(
         m = with_dense_value(m, ds);
     }
     with_note(to_measurement(rig, p, m, false, method), note)
+}
+
+/// The share of valid values in the dense `map` (of the rectangle from `x0`, `y0`)
+/// over the square of half-side `h` round `p`; pixels outside the map count as
+/// invalid.
+fn valid_share(map: &DisparityMap, p: LeftPx, x0: usize, y0: usize, h: usize) -> f64 {
+    let (x, y) = map_px(p, x0, y0);
+    let h = h as isize;
+    let mut valid = 0usize;
+    for v in y - h..=y + h {
+        for u in x - h..=x + h {
+            if v >= 0
+                && u >= 0
+                && (v as usize) < map.height
+                && (u as usize) < map.width
+                && map.data[v as usize * map.width + u as usize].is_finite()
+            {
+                valid += 1;
+            }
+        }
+    }
+    valid as f64 / ((2 * h + 1) * (2 * h + 1)) as f64
 }
 
 /// True when the dense `map` (of the rectangle from `x0`, `y0`) has, on `p`'s row
@@ -954,6 +1033,69 @@ fn dense_fit(
         disparity_sigma_px: Some(sigma),
         confidence: (quality * dense_conf).sqrt().clamp(0.0, 1.0),
         window,
+        curve: m.curve,
+        curve_min_disp: m.curve_min_disp,
+        surface: false,
+    }
+}
+
+/// The dense value `ds` at `p` refined and confirmed by a slanted window
+/// ([`crate::matching::confirm_slanted`]) of [`limits::SLANT_CONFIRM_HALF`] half-side,
+/// with its correlation.
+fn slanted_at(
+    left: &GrayImage,
+    right: &GrayImage,
+    p: LeftPx,
+    ds: f64,
+    opts: &MatchOptions,
+) -> Option<(SlantFit, f64)> {
+    let (px, py) = (p.x.round(), p.y.round());
+    if px < 0.0 || py < 0.0 {
+        return None;
+    }
+    crate::matching::confirm_slanted(
+        left,
+        right,
+        px as usize,
+        py as usize,
+        limits::SLANT_CONFIRM_HALF,
+        ds,
+        opts.min_disp as f64,
+        opts.max_disp as f64,
+    )
+}
+
+/// What [`Matched::DenseSlant`] says of its fit.
+fn slanted_note(f: SlantFit) -> String {
+    format!(
+        "the dense map's value, refined on a window slanted by {:+.2} px per px down and {:+.2} across that confirms it both ways over the whole search, is used",
+        f.slope_y, f.slope_x
+    )
+}
+
+/// The point's match from a slanted window's confirmed fit; the window match `m`
+/// gives its cost curve.
+fn slanted_match(rig: &Rig, p: LeftPx, m: PointMatch, (f, zncc): (SlantFit, f64)) -> PointMatch {
+    let d = f.disparity;
+    PointMatch {
+        status: if d + rig.doffs() > 0.0 {
+            Status::Ok
+        } else {
+            Status::Infinite
+        },
+        right: Some(RightPx::new(p.x - d, p.y)),
+        vertical_offset_px: 0.0,
+        disparity_px: Some(d),
+        // The value is the dense map's, refined and confirmed by a window on the same
+        // pictures: its reported sigma holds the map's own subpixel error as well
+        // (`reported_sigma` widens this by SIGMA_SCALE).
+        disparity_sigma_px: Some(
+            f.sigma
+                .hypot(crate::matching::limits::SIGMA_FLOOR_PX)
+                .hypot(limits::DENSE_SIGMA_PX / limits::SIGMA_SCALE),
+        ),
+        confidence: zncc.clamp(0.0, 1.0),
+        window: 2 * limits::SLANT_CONFIRM_HALF + 1,
         curve: m.curve,
         curve_min_disp: m.curve_min_disp,
         surface: false,

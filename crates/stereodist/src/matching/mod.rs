@@ -19,7 +19,7 @@ pub(crate) mod support;
 use costs::*;
 pub use paper::match_paper;
 use paper::*;
-pub(crate) use slant::fit_slanted;
+pub(crate) use slant::{confirm_slanted, fit_slanted, SlantFit};
 pub use support::match_box;
 mod status;
 pub use status::Status;
