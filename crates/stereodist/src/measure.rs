@@ -98,7 +98,8 @@ pub enum Matched {
     /// alone could not answer (`sgm+fit`).
     DenseFit,
     /// The dense map's value refined by a slanted window's fit and confirmed both ways
-    /// by that window, where the window alone could not answer (`sgm+slant`).
+    /// by that window, where the window alone could not answer or disagreed with the
+    /// map (`sgm+slant`).
     DenseSlant,
 }
 
@@ -531,16 +532,17 @@ pub(crate) mod limits {
     pub const SLANT_MAX_HALF: usize = 15;
     /// Half-side of the slanted window that confirms a dense value where the window
     /// match failed (see [`super::slanted_at`]). At the seeded truth pixels of
-    /// `../shared/data` (seed 11) half-sides of 5, 7 and 10 confirmed 111, 117 and 118
-    /// answers, 94, 106 and 109 of them within 1 px, the last 2 more than 3 px off.
+    /// `../shared/data` (seed 11, with a margin of 0.05) half-sides of 5, 7 and 10
+    /// confirmed 111, 117 and 118 answers, 94, 106 and 109 of them within 1 px; at 10,
+    /// 2 were more than 3 px off.
     pub const SLANT_CONFIRM_HALF: usize = 7;
     /// Least share of valid dense values in that window for the slanted confirmation
     /// to be tried. A point at the rim of the hole the dense map's left–right check
     /// leaves in an occlusion may be hidden in the right picture; the dense map and the
     /// slanted window can then agree on the nearer surface beside it. At the seeded
-    /// truth pixels (seed 11) the two of 129 confirmed answers that were more than
-    /// 3 px off were both such rim pixels, with shares of 0.6 to 0.7; at 0.7, 117 of
-    /// the 129 stay.
+    /// truth pixels (seed 11, with a margin of 0.05) the two of 129 confirmed answers
+    /// that were more than 3 px off were both such rim pixels, with shares of 0.6 to
+    /// 0.7; at 0.7, 117 of the 129 stay.
     pub const SLANT_MIN_VALID: f64 = 0.7;
 }
 
