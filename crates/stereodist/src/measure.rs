@@ -76,7 +76,7 @@ impl Default for MeasureOptions {
 pub const PAPER_WINDOW: usize = 21;
 
 /// What gave a measurement's disparity. Serialises to the strings of the JSON contract
-/// (its `Display`): `paper`, `window/<cost>`, `window/<cost>+sgm`, `sgm+fit`.
+/// (its `Display`): `paper`, `window/<cost>`, `window/<cost>+sgm`, `sgm+fit`, `sgm+slant`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Matched {
     /// The paper's matcher (`paper`).
@@ -957,7 +957,11 @@ fn mark_hidden(
 /// model that leaves the slant out ([`reported_sigma`]), the fit moves an answer by
 /// less than a pixel, and the coverage within 2σ′ and 3σ′ stayed above 94 % and 96 %.
 fn on_slant(left: &GrayImage, right: &GrayImage, rig: &Rig, out: Measurement) -> Measurement {
-    let Some(d0) = out.disparity_px.filter(|_| out.status == Status::Ok) else {
+    // A slanted window's answer has been through the same fit already.
+    let Some(d0) = out
+        .disparity_px
+        .filter(|_| out.status == Status::Ok && out.method != Matched::DenseSlant)
+    else {
         return out;
     };
     let (x, y) = (out.x.round(), out.y.round());
