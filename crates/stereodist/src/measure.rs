@@ -1355,4 +1355,56 @@ mod tests {
         ));
         assert!(depth_edge_near(&map, LeftPx::new(45.0, 3.0), 5, 3, 30.0, 0));
     }
+
+    #[test]
+    fn valid_share_counts_holes_and_the_map_edge() {
+        let mut row = vec![20.0f32; 40];
+        for v in &mut row[..10] {
+            *v = f32::INFINITY;
+        }
+        let map = rows(&row, 15);
+        // A 5×5 square: all valid, then two of its five columns in the hole.
+        assert_eq!(valid_share(&map, LeftPx::new(20.0, 7.0), 0, 0, 2), 1.0);
+        assert_eq!(valid_share(&map, LeftPx::new(10.0, 7.0), 0, 0, 2), 0.6);
+        // Rows beyond the map count as invalid: 3 of 5 rows lie on it.
+        assert_eq!(valid_share(&map, LeftPx::new(20.0, 0.0), 0, 0, 2), 0.6);
+        // A crop's offset moves the point onto the map.
+        assert_eq!(
+            valid_share(&map, LeftPx::new(120.0, 107.0), 100, 100, 2),
+            1.0
+        );
+    }
+
+    #[test]
+    fn methods_read_as_the_json_contract_says() {
+        let names: Vec<String> = [
+            Matched::Paper,
+            Matched::Window(Cost::Zncc),
+            Matched::WindowAndDense(Cost::Zncc),
+            Matched::Surface(Cost::Zncc),
+            Matched::SurfaceAndDense(Cost::Zncc),
+            Matched::WindowAndSurface(Cost::Zncc),
+            Matched::Box(Cost::Zncc),
+            Matched::DenseFit,
+            Matched::DenseSlant,
+        ]
+        .iter()
+        .map(|m| m.to_string())
+        .collect();
+        assert_eq!(
+            names,
+            [
+                "paper",
+                "window/zncc",
+                "window/zncc+sgm",
+                "surface/zncc",
+                "surface/zncc+sgm",
+                "window/zncc+surface",
+                "box/zncc",
+                "sgm+fit",
+                "sgm+slant"
+            ]
+        );
+        assert!(Matched::DenseSlant.used_dense() && !Matched::Window(Cost::Sad).used_dense());
+    }
 }
